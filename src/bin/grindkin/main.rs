@@ -1,0 +1,36 @@
+//! `grindkin`: command-line front end. Each subcommand lives in its own module and only
+//! parses arguments, calls the library and writes results.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod dem;
+
+/// Grinding kinetics for batch ball mills: fit, predict, blend, diagnose, and a DEM of the mill.
+#[derive(Parser)]
+#[command(name = "grindkin", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Discrete-element simulation of the mill charge.
+    #[command(subcommand)]
+    Dem(dem::DemCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Dem(cmd) => dem::run(cmd),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
