@@ -7,8 +7,16 @@
 //! it. Equations are cited by their number in the project's domain brief (D1-D14).
 //!
 //! Modules by concern:
+//! - [`sizes`]: size classes, class fractions, cumulative passing, P80.
+//! - [`pbm`]: the batch population balance (D1-D6): selection and breakage functions,
+//!   the exact solver and the general integrator.
+//! - [`io`]: `sieves.csv`, `dataset.toml`, `params.toml`, safe output writing.
 //! - [`dem`]: the soft-sphere DEM of the mill charge (geometry, contact, neighbour search,
 //!   integration, measurement).
 #![warn(missing_docs)]
 
 pub mod dem;
+pub mod error;
+pub mod io;
+pub mod pbm;
+pub mod sizes;

@@ -1,0 +1,24 @@
+//! # The batch population balance
+//!
+//! - [`selection`]: selection functions S_i (Austin D5, tabulated).
+//! - [`breakage`]: breakage functions B_ij / b_ij (Austin D6, tabulated) and their
+//!   validated matrix (D2).
+//! - [`batch`]: the exact solution of the linear batch equation D1 (Reid D3, matrix
+//!   exponential).
+//! - [`kinetics`]: models whose rates depend on time or state.
+//! - [`integrate`]: the general integrator for those models.
+//! - [`model`]: an ore model (classes + selection + breakage) and its predictions.
+
+pub mod batch;
+pub mod breakage;
+pub mod integrate;
+pub mod kinetics;
+pub mod model;
+pub mod selection;
+
+pub use batch::{BatchGrinding, ExactMethod, ReidSolution};
+pub use breakage::{AustinBreakage, BreakageFunction, BreakageMatrix};
+pub use integrate::{integrate, Integrator, IntegratorSettings, Trajectory};
+pub use kinetics::{GrindingKinetics, SelectionRates, VariableRateGrinding};
+pub use model::{OreModel, Prediction};
+pub use selection::{AustinSelection, CoarseCorrection, SelectionFunction, SizeConvention};
