@@ -11,6 +11,8 @@
 //! - [`pbm`]: the batch population balance (D1-D6): selection and breakage functions,
 //!   the exact solver and the general integrator.
 //! - [`io`]: `sieves.csv`, `dataset.toml`, `params.toml`, safe output writing.
+//! - [`plot`]: line charts and heat maps as PNG + SVG.
+//! - [`synth`]: realistic sieve data from known models (tests, reconstructed data sets).
 //! - [`dem`]: the soft-sphere DEM of the mill charge (geometry, contact, neighbour search,
 //!   integration, measurement).
 #![warn(missing_docs)]
@@ -19,4 +21,6 @@ pub mod dem;
 pub mod error;
 pub mod io;
 pub mod pbm;
+pub mod plot;
 pub mod sizes;
+pub mod synth;

@@ -1,0 +1,279 @@
+//! # Synthetic and reconstructed sieve data
+//!
+//! Where raw sieve analyses were never published, grindkin rebuilds them from published
+//! parameters, and its tests need data from known parameters. This module turns
+//! noise-free model fractions into realistic laboratory sieve analyses:
+//!
+//! - [`SievingNoise`]: a sample of `sample_mass_g` is sieved; each sieve's mass carries a
+//!   relative error (default CV 2.5 %, the 2-3 % of routine sieving) plus a small absolute
+//!   error (balance and brushing, default 0.02 g); each sample loses a random 0.2-1.5 % of
+//!   its mass (dust and sieve blinding), taken mostly from the fines; masses are rounded
+//!   to the balance resolution (0.01 g).
+//! - [`mono_size_feed`]: a narrow feed class as it comes off the sieve shaker (mostly in the
+//!   class, with a little misplaced undersize).
+//! - [`SyntheticDataset`]: a complete dataset folder (`dataset.toml`, `sieves.csv`,
+//!   `truth.toml` with the generating parameters, `README.md` saying how it was made).
+//! - [`recipes`]: the bundled `ore-data/` sets.
+//!
+//! Every generator takes a seed and uses the portable Xoshiro256++ generator, so a seed
+//! reproduces the same files on every machine.
+
+pub mod recipes;
+
+use crate::io::atomic::{prepare_report_dir, write_atomic, Overwrite};
+use crate::io::sieves::{to_csv, SieveRecord};
+use crate::sizes::SizeClasses;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use std::path::Path;
+
+/// The random generator of all grindkin generators (portable across platforms).
+pub type Rng = Xoshiro256PlusPlus;
+
+/// A seeded generator.
+pub fn rng(seed: u64) -> Rng {
+    Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+/// Errors of the sieving process.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SievingNoise {
+    /// Mass of the sample sieved [g].
+    pub sample_mass_g: f64,
+    /// Relative standard deviation of the mass on each sieve [-].
+    pub relative_sd: f64,
+    /// Absolute standard deviation of each weighed mass [g].
+    pub absolute_sd_g: f64,
+    /// Range of the fraction of a sample lost in handling [-].
+    pub loss_fraction: (f64, f64),
+    /// Balance resolution [g].
+    pub resolution_g: f64,
+}
+
+impl Default for SievingNoise {
+    fn default() -> Self {
+        Self {
+            sample_mass_g: 500.0,
+            relative_sd: 0.025,
+            absolute_sd_g: 0.02,
+            loss_fraction: (0.002, 0.015),
+            resolution_g: 0.01,
+        }
+    }
+}
+
+impl SievingNoise {
+    /// No noise at all (exact masses, no losses, no rounding): for checks.
+    pub fn none(sample_mass_g: f64) -> Self {
+        Self {
+            sample_mass_g,
+            relative_sd: 0.0,
+            absolute_sd_g: 0.0,
+            loss_fraction: (0.0, 0.0),
+            resolution_g: 0.0,
+        }
+    }
+
+    /// Sieves a sample whose true class fractions are `fractions` (pan last); returns
+    /// the weighed masses [g] per class.
+    pub fn sieve(&self, fractions: &[f64], rng: &mut Rng) -> Vec<f64> {
+        let n = fractions.len();
+        let standard = Normal::new(0.0, 1.0).expect("unit normal");
+        let loss = if self.loss_fraction.1 > self.loss_fraction.0 {
+            rng.random_range(self.loss_fraction.0..self.loss_fraction.1)
+        } else {
+            self.loss_fraction.0
+        };
+        // Losses come mostly from the fines: half in proportion to mass, half weighted
+        // towards the finest classes (dust, fines stuck in the mesh).
+        let fine_weight: Vec<f64> = (0..n).map(|k| fractions[k] * (k + 1) as f64).collect();
+        let fine_total: f64 = fine_weight.iter().sum::<f64>().max(f64::MIN_POSITIVE);
+        (0..n)
+            .map(|k| {
+                let true_mass = self.sample_mass_g * fractions[k];
+                let lost = self.sample_mass_g
+                    * loss
+                    * (0.5 * fractions[k] + 0.5 * fine_weight[k] / fine_total);
+                let noisy = (true_mass - lost) * (1.0 + self.relative_sd * standard.sample(rng))
+                    + self.absolute_sd_g * standard.sample(rng);
+                let m = noisy.max(0.0);
+                if self.resolution_g > 0.0 {
+                    (m / self.resolution_g).round() * self.resolution_g
+                } else {
+                    m
+                }
+            })
+            .collect()
+    }
+}
+
+/// Class fractions of a narrow feed class `class` as prepared on a sieve shaker: a share
+/// `purity` (e.g. 0.97) in the class, 80 % of the rest in the next finer class and the
+/// remainder spread evenly over the finer classes and the pan.
+pub fn mono_size_feed(classes: &SizeClasses, class: usize, purity: f64) -> Vec<f64> {
+    let n = classes.n_classes();
+    let mut f = vec![0.0; n];
+    f[class] = purity;
+    let rest = 1.0 - purity;
+    if class + 1 < n {
+        let finer = n - class - 1;
+        if finer == 1 {
+            f[class + 1] += rest;
+        } else {
+            f[class + 1] += 0.8 * rest;
+            for v in f.iter_mut().skip(class + 2) {
+                *v += 0.2 * rest / (finer - 1) as f64;
+            }
+        }
+    } else {
+        f[class] = 1.0;
+    }
+    f
+}
+
+/// Sieve records of one test: the noisy analysis of each time's true fractions.
+/// `truth[k]` are the class fractions at `times_min[k]` (time 0 is the feed).
+pub fn sample_records(
+    test_id: &str,
+    classes: &SizeClasses,
+    times_min: &[f64],
+    truth: &[Vec<f64>],
+    component: Option<&str>,
+    noise: &SievingNoise,
+    rng: &mut Rng,
+) -> Vec<SieveRecord> {
+    let mut records = Vec::new();
+    for (&t, fractions) in times_min.iter().zip(truth) {
+        let masses = noise.sieve(fractions, rng);
+        for (k, m) in masses.into_iter().enumerate() {
+            records.push(SieveRecord {
+                test: test_id.to_string(),
+                time_min: t,
+                size_mm: classes.lower_size_mm(k),
+                retained_g: m,
+                component: component.map(str::to_string),
+            });
+        }
+    }
+    records
+}
+
+/// A generated dataset folder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SyntheticDataset {
+    /// `dataset.toml` text.
+    pub dataset_toml: String,
+    /// Rows of `sieves.csv`.
+    pub records: Vec<SieveRecord>,
+    /// `truth.toml`: the parameters that generated the data.
+    pub truth_toml: String,
+    /// `README.md`: what the data are, how they were made, how to regenerate them.
+    pub readme: String,
+}
+
+impl SyntheticDataset {
+    /// Writes the four files into `dir` (created if needed). An existing folder is only
+    /// refreshed if it holds a dataset (a `dataset.toml`) and `overwrite` allows it.
+    pub fn write(&self, dir: &Path, overwrite: Overwrite) -> std::io::Result<()> {
+        if dir.exists()
+            && overwrite == Overwrite::Refuse
+            && std::fs::read_dir(dir)?.next().is_some()
+        {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                format!(
+                    "{} exists and is not empty; pass --force to regenerate it",
+                    dir.display()
+                ),
+            ));
+        }
+        if !dir.exists() {
+            prepare_report_dir(dir, Overwrite::Refuse)?;
+            std::fs::remove_file(dir.join(crate::io::atomic::REPORT_MARKER))?;
+        }
+        write_atomic(
+            &dir.join("dataset.toml"),
+            self.dataset_toml.as_bytes(),
+            Overwrite::Replace,
+        )?;
+        write_atomic(
+            &dir.join("sieves.csv"),
+            to_csv(&self.records).as_bytes(),
+            Overwrite::Replace,
+        )?;
+        write_atomic(
+            &dir.join("truth.toml"),
+            self.truth_toml.as_bytes(),
+            Overwrite::Replace,
+        )?;
+        write_atomic(
+            &dir.join("README.md"),
+            self.readme.as_bytes(),
+            Overwrite::Replace,
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sieving_noise_has_the_stated_spread_and_losses() {
+        let noise = SievingNoise {
+            absolute_sd_g: 0.0,
+            resolution_g: 0.0,
+            loss_fraction: (0.0, 0.0),
+            ..Default::default()
+        };
+        let mut r = rng(1);
+        let f = [0.5, 0.3, 0.2];
+        let samples: Vec<Vec<f64>> = (0..4000).map(|_| noise.sieve(&f, &mut r)).collect();
+        let mean: f64 = samples.iter().map(|s| s[0]).sum::<f64>() / 4000.0;
+        let sd = (samples.iter().map(|s| (s[0] - mean).powi(2)).sum::<f64>() / 3999.0).sqrt();
+        assert!((mean / 250.0 - 1.0).abs() < 0.003, "mean {mean}");
+        assert!((sd / 250.0 - 0.025).abs() < 0.002, "cv {}", sd / 250.0);
+        let lossy = SievingNoise {
+            relative_sd: 0.0,
+            absolute_sd_g: 0.0,
+            resolution_g: 0.0,
+            ..Default::default()
+        };
+        for _ in 0..100 {
+            let total: f64 = lossy.sieve(&f, &mut r).iter().sum();
+            assert!((485.0..=499.0).contains(&total), "total {total}");
+        }
+    }
+
+    #[test]
+    fn seeds_reproduce_and_feeds_are_distributions() {
+        let c = SizeClasses::new(vec![2.36, 1.70, 1.18, 0.85]).unwrap();
+        let feed = mono_size_feed(&c, 1, 0.97);
+        assert!((feed.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert_eq!(feed[0], 0.0);
+        assert!((feed[2] - 0.024).abs() < 1e-12);
+        let a = sample_records(
+            "T",
+            &c,
+            &[0.0],
+            std::slice::from_ref(&feed),
+            None,
+            &SievingNoise::default(),
+            &mut rng(5),
+        );
+        let b = sample_records(
+            "T",
+            &c,
+            &[0.0],
+            &[feed],
+            None,
+            &SievingNoise::default(),
+            &mut rng(5),
+        );
+        assert_eq!(a, b);
+        assert_eq!(a.len(), 5);
+        assert_eq!(a[4].size_mm, 0.0);
+    }
+}
