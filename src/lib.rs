@@ -13,12 +13,15 @@
 //! - [`io`]: `sieves.csv`, `dataset.toml`, `params.toml`, safe output writing.
 //! - [`plot`]: line charts and heat maps as PNG + SVG.
 //! - [`synth`]: realistic sieve data from known models (tests, reconstructed data sets).
+//! - [`fit`]: estimating S_i and B_ij from sieve data (one-size-fraction method, BII,
+//!   Moly-Cop-style back-calculation of D5/D6 through D1 and D8, uncertainty).
 //! - [`dem`]: the soft-sphere DEM of the mill charge (geometry, contact, neighbour search,
 //!   integration, measurement).
 #![warn(missing_docs)]
 
 pub mod dem;
 pub mod error;
+pub mod fit;
 pub mod io;
 pub mod pbm;
 pub mod plot;

@@ -1,0 +1,563 @@
+//! # Uncertainty from the Jacobian at the optimum, and identifiability flags
+//!
+//! With `J` the Jacobian of the residuals in the fitter's internal coordinates `theta` at
+//! the optimum, `m` residuals and `p` free parameters, the classical nonlinear
+//! least-squares covariance is
+//!
+//! `Cov(theta) = s^2 (J^T J)^-1`,  `s^2 = SSR / (m - p)`,
+//!
+//! computed through the SVD of the column-scaled `J` (so a near-singular `J^T J` is seen,
+//! not inverted blindly). Natural units follow by the delta method,
+//! `se(x_k) = |dx_k/dtheta_k| se(theta_k)`; the 95 % interval is
+//! `[x(theta - t se), x(theta + t se)]` with `t` the Student quantile for `m - p` degrees
+//! of freedom, so intervals respect the bounds (a rate's interval never goes negative).
+//! Correlations are invariant under the per-parameter transforms.
+//!
+//! Flags ([`Flag`]) name what the data cannot tell: a near-singular `J^T J` (and which
+//! parameters span its weakest direction), `|correlation| > 0.95`, parameters whose
+//! relative standard error exceeds 50 %, parameters pressed against a bound, no degrees
+//! of freedom; models add their own (the D5 maximum outside the data,
+//! [`crate::fit::model::ForwardModel::identifiability`]).
+
+use crate::fit::lsq::{central_jacobian, LeastSquares, LocalFit};
+use crate::fit::params::{ParameterLayout, Transform};
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+/// Correlation above which a pair of parameters is flagged.
+pub const CORRELATION_FLAG: f64 = 0.95;
+
+/// Condition number of the column-scaled Jacobian above which `J^T J` (whose condition is
+/// the square, 1e6) counts as near-singular: some direction in parameter space is a
+/// thousand times less well determined than the best one.
+pub const CONDITION_FLAG: f64 = 1e3;
+
+/// Relative standard error above which a parameter is flagged as poorly determined.
+pub const RELATIVE_SE_FLAG: f64 = 0.5;
+
+/// Relative step of the central-difference Jacobian in internal coordinates.
+pub const JACOBIAN_STEP: f64 = 1e-5;
+
+/// What a flag says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlagKind {
+    /// No class shows the D5 rate maximum: mu and Lambda are not identified.
+    NoRateMaximum,
+    /// `J^T J` is near-singular: some combination of parameters is not determined.
+    NearSingular,
+    /// Two parameters are strongly correlated.
+    HighCorrelation,
+    /// A parameter's relative standard error is large.
+    LargeUncertainty,
+    /// A parameter has no effect on the residuals at all.
+    NoEffect,
+    /// A parameter sits on (or very near) a bound of its transform.
+    AtBound,
+    /// Too few residuals for the free parameters: no standard errors.
+    NoDegreesOfFreedom,
+    /// A value lies outside the range typical of ores (DOMAIN.md §3).
+    Atypical,
+    /// Starts ended in different minima of similar objective.
+    MultipleMinima,
+    /// A first-order plot is curved (D4 does not hold).
+    NotFirstOrder,
+    /// The local solver did not converge.
+    NotConverged,
+}
+
+/// An identifiability or quality warning about some parameters.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Flag {
+    /// Parameters concerned (may be empty for whole-fit flags).
+    pub parameters: Vec<String>,
+    /// Kind.
+    pub kind: FlagKind,
+    /// Explanation for the user.
+    pub message: String,
+}
+
+/// Standard errors, intervals and correlations of a fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Uncertainty {
+    /// Residuals used.
+    pub n_residuals: usize,
+    /// Degrees of freedom `m - p`.
+    pub dof: usize,
+    /// Residual variance `s^2 = SSR / (m - p)` (in squared residual units).
+    pub residual_variance: f64,
+    /// Student quantile used for the 95 % intervals.
+    pub t_quantile: f64,
+    /// Which covariance estimator was used.
+    pub covariance: CovarianceKind,
+    /// Standard error of each parameter in natural units (model order); `None` for fixed
+    /// parameters and for any the data cannot determine.
+    pub stderr: Vec<Option<f64>>,
+    /// 95 % interval of each parameter (natural units, model order).
+    pub ci95: Vec<Option<(f64, f64)>>,
+    /// Correlation matrix of the free parameters (order of [`ParameterLayout::free`]).
+    pub correlation: Vec<Vec<f64>>,
+    /// Condition number of the column-scaled Jacobian.
+    pub condition_number: f64,
+    /// Flags.
+    pub flags: Vec<Flag>,
+}
+
+/// How the covariance of the estimates is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CovarianceKind {
+    /// Cluster-robust (CR3, jackknife-like) when the problem groups its residuals
+    /// ([`LeastSquares::clusters`]) into more groups than free parameters, classical
+    /// otherwise.
+    #[default]
+    Auto,
+    /// `s^2 (J^T J)^-1`: residuals independent with equal variance.
+    Classical,
+    /// `(J^T J)^-1 [sum_g J_g^T (I - H_gg)^-1 r_g r_g^T (I - H_gg)^-1 J_g] (J^T J)^-1
+    /// (G - 1)/G`, intervals from Student's t with `G - 1` degrees of freedom: valid when
+    /// errors are correlated inside a group (the screens of one sieve analysis share its
+    /// normalisation to the sample total) and their variance differs from what the weights
+    /// assume.
+    ClusterRobust,
+}
+
+/// Uncertainty of the local fit `fit` of `problem` (see the module docs).
+pub fn analyse<P: LeastSquares>(
+    problem: &P,
+    layout: &ParameterLayout,
+    fit: &LocalFit,
+    kind: CovarianceKind,
+) -> Result<Uncertainty, String> {
+    let params = layout.parameters();
+    let free = layout.free();
+    let p = free.len();
+    let (jac, r) = central_jacobian(problem, layout, &fit.values, &fit.theta, JACOBIAN_STEP)?;
+    let m = r.len();
+    let ssr = r.norm_squared();
+    let mut flags = Vec::new();
+    let names = |ks: &[usize]| -> Vec<String> {
+        ks.iter().map(|&k| params[free[k]].name.clone()).collect()
+    };
+    let mut stderr = vec![None; params.len()];
+    let mut ci95 = vec![None; params.len()];
+    let mut correlation = vec![vec![0.0; p]; p];
+    let clusters = match kind {
+        CovarianceKind::Classical => None,
+        _ => problem.clusters().filter(|g| g.len() == m),
+    };
+    let n_groups = clusters
+        .as_ref()
+        .map_or(0, |g| g.iter().copied().max().map_or(0, |x| x + 1));
+    let robust = match kind {
+        CovarianceKind::Classical => false,
+        CovarianceKind::Auto => n_groups > p + 1,
+        CovarianceKind::ClusterRobust => n_groups > 1,
+    };
+    let used = if robust {
+        CovarianceKind::ClusterRobust
+    } else {
+        CovarianceKind::Classical
+    };
+    let dof = m.saturating_sub(p);
+    let s2 = if dof > 0 { ssr / dof as f64 } else { f64::NAN };
+    let t_dof = if robust { n_groups - 1 } else { dof };
+    let t = if t_dof > 0 {
+        student_t_975(t_dof as f64)
+    } else {
+        f64::NAN
+    };
+    let done = |stderr, ci95, correlation, condition_number, flags| Uncertainty {
+        n_residuals: m,
+        dof,
+        residual_variance: if s2.is_finite() { s2 } else { 0.0 },
+        t_quantile: if t.is_finite() { t } else { 0.0 },
+        covariance: used,
+        stderr,
+        ci95,
+        correlation,
+        condition_number,
+        flags,
+    };
+    if p == 0 {
+        return Ok(done(stderr, ci95, correlation, 1.0, flags));
+    }
+    if m <= p {
+        flags.push(Flag {
+            parameters: names(&(0..p).collect::<Vec<_>>()),
+            kind: FlagKind::NoDegreesOfFreedom,
+            message: format!(
+                "{m} residuals for {p} free parameters: the fit passes through the data and no \
+                 standard errors can be estimated"
+            ),
+        });
+    }
+
+    // Column scaling: a zero column is a parameter without effect.
+    let norms: Vec<f64> = (0..p).map(|k| jac.column(k).norm()).collect();
+    let dead: Vec<usize> = (0..p).filter(|&k| norms[k].is_nan() || norms[k] <= 0.0).collect();
+    if !dead.is_empty() {
+        flags.push(Flag {
+            parameters: names(&dead),
+            kind: FlagKind::NoEffect,
+            message: "changing these parameters does not change the prediction of any \
+                      weighted screen: they are not identified by these data"
+                .into(),
+        });
+    }
+    let live: Vec<usize> = (0..p).filter(|&k| norms[k] > 0.0).collect();
+    let q = live.len();
+    let mut condition_number = f64::INFINITY;
+    if q > 0 && dof > 0 {
+        let scaled = DMatrix::from_fn(m, q, |i, c| jac[(i, live[c])] / norms[live[c]]);
+        let svd = scaled.clone().svd(false, true);
+        let sv = &svd.singular_values;
+        let v_t = svd.v_t.as_ref().expect("V^T was requested");
+        let s_max = sv.max();
+        let s_min = sv.min();
+        condition_number = if s_min > 0.0 {
+            s_max / s_min
+        } else {
+            f64::INFINITY
+        };
+        if condition_number > CONDITION_FLAG {
+            // Parameters that carry the weakest direction.
+            let k_min = sv.imin();
+            let involved: Vec<usize> = (0..q)
+                .filter(|&c| v_t[(k_min, c)].abs() > 0.3)
+                .map(|c| live[c])
+                .collect();
+            flags.push(Flag {
+                parameters: names(&involved),
+                kind: FlagKind::NearSingular,
+                message: format!(
+                    "J^T J is near-singular (scaled condition number {condition_number:.2e}): \
+                     the data determine a combination of these parameters, not each one"
+                ),
+            });
+        }
+        // The bread (J_s^T J_s)^+ = V S^-2 V^T of the scaled Jacobian. Directions with a
+        // singular value below 1e-12 s_max are not determined at all.
+        let cutoff = 1e-12 * s_max;
+        let mut bread: DMatrix<f64> = DMatrix::zeros(q, q);
+        let mut undetermined = vec![false; q];
+        for (kk, &s) in sv.iter().enumerate() {
+            if s <= cutoff {
+                for c in 0..q {
+                    if v_t[(kk, c)].abs() > 1e-6 {
+                        undetermined[c] = true;
+                    }
+                }
+                continue;
+            }
+            for a in 0..q {
+                for b in 0..q {
+                    bread[(a, b)] += v_t[(kk, a)] * v_t[(kk, b)] / (s * s);
+                }
+            }
+        }
+        let mut cov = match (robust, &clusters) {
+            (true, Some(groups)) => {
+                let mut score = DMatrix::<f64>::zeros(n_groups, q);
+                let mut members: Vec<Vec<usize>> = vec![Vec::new(); n_groups];
+                for (i, &g) in groups.iter().enumerate() {
+                    members[g].push(i);
+                }
+                for (g, rows) in members.iter().enumerate() {
+                    let jg = DMatrix::from_fn(rows.len(), q, |i, c| scaled[(rows[i], c)]);
+                    let rg = DVector::from_fn(rows.len(), |i, _| r[rows[i]]);
+                    // CR3: residuals inflated by (I - H_gg)^-1, the group's leverage.
+                    let h = &jg * &bread * jg.transpose();
+                    let ih = DMatrix::identity(rows.len(), rows.len()) - h;
+                    let adjusted = ih.lu().solve(&rg).unwrap_or(rg);
+                    let sc = jg.transpose() * adjusted;
+                    for c in 0..q {
+                        score[(g, c)] = sc[c];
+                    }
+                }
+                let meat = score.transpose() * &score;
+                let g = n_groups as f64;
+                &bread * meat * &bread * ((g - 1.0) / g)
+            }
+            _ => &bread * s2,
+        };
+        for a in 0..q {
+            for b in 0..q {
+                cov[(a, b)] /= norms[live[a]] * norms[live[b]];
+            }
+        }
+        for (a, &ka) in live.iter().enumerate() {
+            for (b, &kb) in live.iter().enumerate() {
+                let c = cov[(a, b)] / (cov[(a, a)] * cov[(b, b)]).sqrt();
+                correlation[ka][kb] = if c.is_finite() {
+                    c.clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                };
+            }
+        }
+        for (a, &ka) in live.iter().enumerate() {
+            let k = free[ka];
+            let var = cov[(a, a)];
+            if undetermined[a] || !(var.is_finite() && var >= 0.0) {
+                continue;
+            }
+            let se_theta = var.sqrt();
+            let tr = params[k].transform;
+            let th = fit.theta[ka];
+            stderr[k] = Some(tr.derivative(th).abs() * se_theta);
+            let (lo, hi) = (
+                tr.to_natural(th - t * se_theta),
+                tr.to_natural(th + t * se_theta),
+            );
+            ci95[k] = Some((lo.min(hi), lo.max(hi)));
+        }
+    }
+    for a in 0..p {
+        for b in a + 1..p {
+            if correlation[a][b].abs() > CORRELATION_FLAG {
+                flags.push(Flag {
+                    parameters: names(&[a, b]),
+                    kind: FlagKind::HighCorrelation,
+                    message: format!(
+                        "{} and {} are correlated ({:+.3}): the data trade one against the \
+                         other along a flat valley",
+                        params[free[a]].name, params[free[b]].name, correlation[a][b]
+                    ),
+                });
+            }
+        }
+    }
+    for (a, &k) in free.iter().enumerate() {
+        let x = fit.values[k];
+        if let Some(se) = stderr[k] {
+            if x != 0.0 && se / x.abs() > RELATIVE_SE_FLAG {
+                flags.push(Flag {
+                    parameters: vec![params[k].name.clone()],
+                    kind: FlagKind::LargeUncertainty,
+                    message: format!(
+                        "{} = {} has a relative standard error of {:.0} %",
+                        params[k].name,
+                        sig(x),
+                        100.0 * se / x.abs()
+                    ),
+                });
+            }
+        } else if !dead.contains(&a) && dof > 0 {
+            flags.push(Flag {
+                parameters: vec![params[k].name.clone()],
+                kind: FlagKind::NearSingular,
+                message: format!(
+                    "{} is not determined by these data (no standard error)",
+                    params[k].name
+                ),
+            });
+        }
+        if let Transform::Logistic { .. } | Transform::LogLogistic { .. } = params[k].transform {
+            if fit.theta[a].abs() > 9.0 {
+                let (lo, hi) = params[k].transform.bounds();
+                flags.push(Flag {
+                    parameters: vec![params[k].name.clone()],
+                    kind: FlagKind::AtBound,
+                    message: format!(
+                        "{} = {} sits on a bound of its allowed range ({lo}, {hi})",
+                        params[k].name,
+                        sig(x)
+                    ),
+                });
+            }
+        }
+    }
+    Ok(done(stderr, ci95, correlation, condition_number, flags))
+}
+
+/// A number with 4 significant digits for messages.
+pub(crate) fn sig(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+    format!("{x:.digits$}")
+}
+
+/// Standard normal quantile (Acklam's rational approximation, relative error < 1.2e-9).
+pub fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e+01,
+        2.209460984245205e+02,
+        -2.759285104469687e+02,
+        1.383_577_518_672_69e2,
+        -3.066479806614716e+01,
+        2.506628277459239e+00,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e+01,
+        1.615858368580409e+02,
+        -1.556989798598866e+02,
+        6.680131188771972e+01,
+        -1.328068155288572e+01,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-03,
+        -3.223964580411365e-01,
+        -2.400758277161838e+00,
+        -2.549732539343734e+00,
+        4.374664141464968e+00,
+        2.938163982698783e+00,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-03,
+        3.224671290700398e-01,
+        2.445134137142996e+00,
+        3.754408661907416e+00,
+    ];
+    let p_low = 0.02425;
+    if p <= 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if p >= 1.0 {
+        return f64::INFINITY;
+    }
+    if p < p_low {
+        let q = (-2.0 * p.ln()).sqrt();
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    } else if p <= 1.0 - p_low {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        -normal_quantile(1.0 - p)
+    }
+}
+
+/// The 97.5 % quantile of Student's t with `dof` degrees of freedom: exact for 1 and 2,
+/// the Cornish-Fisher expansion beyond (error below 1e-3 from 3 degrees of freedom).
+pub fn student_t_975(dof: f64) -> f64 {
+    if dof <= 1.0 {
+        return 12.706_204_736;
+    }
+    if dof <= 2.0 {
+        return 4.302_652_730;
+    }
+    let z = normal_quantile(0.975);
+    let (z2, n) = (z * z, dof);
+    let g1 = (z2 + 1.0) * z / 4.0;
+    let g2 = ((5.0 * z2 + 16.0) * z2 + 3.0) * z / 96.0;
+    let g3 = (((3.0 * z2 + 19.0) * z2 + 17.0) * z2 - 15.0) * z / 384.0;
+    let g4 = ((((79.0 * z2 + 776.0) * z2 + 1482.0) * z2 - 1920.0) * z2 - 945.0) * z / 92160.0;
+    z + g1 / n + g2 / (n * n) + g3 / (n * n * n) + g4 / (n * n * n * n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::lsq::Fitter;
+    use crate::fit::params::Parameter;
+
+    #[test]
+    fn quantiles_match_tables() {
+        assert!((normal_quantile(0.975) - 1.959_963_985).abs() < 1e-8);
+        assert!((normal_quantile(0.01) + 2.326_347_874).abs() < 1e-8);
+        // Student t 0.975 quantiles from standard tables.
+        for (dof, t) in [
+            (3.0, 3.182446),
+            (5.0, 2.570582),
+            (10.0, 2.228139),
+            (30.0, 2.042272),
+            (400.0, 1.965912),
+        ] {
+            assert!(
+                (student_t_975(dof) - t).abs() < 2e-3 * t,
+                "dof {dof}: {}",
+                student_t_975(dof)
+            );
+        }
+    }
+
+    /// Straight line y = c0 + c1 x: the covariance is known in closed form.
+    struct Line {
+        x: Vec<f64>,
+        y: Vec<f64>,
+    }
+    impl LeastSquares for Line {
+        type Workspace = ();
+        fn n_residuals(&self) -> usize {
+            self.x.len()
+        }
+        fn workspace(&self) {}
+        fn residuals(&self, v: &[f64], _: &mut (), out: &mut [f64]) -> Result<(), String> {
+            for ((o, x), y) in out.iter_mut().zip(&self.x).zip(&self.y) {
+                *o = v[0] + v[1] * x - y;
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn linear_regression_standard_errors_are_the_textbook_ones() {
+        let x: Vec<f64> = (0..12).map(|i| i as f64).collect();
+        let noise = [
+            0.3, -0.2, 0.1, 0.4, -0.5, 0.2, -0.1, 0.0, 0.3, -0.3, 0.1, -0.2,
+        ];
+        let y: Vec<f64> = x
+            .iter()
+            .zip(noise)
+            .map(|(x, e)| 1.0 + 2.0 * x + e)
+            .collect();
+        let problem = Line { x: x.clone(), y };
+        let layout = ParameterLayout::new(vec![
+            Parameter::new("c0", "-", "", Transform::Identity, 0.0, (-1.0, 1.0)),
+            Parameter::new("c1", "-", "", Transform::Identity, 0.0, (-1.0, 1.0)),
+        ])
+        .unwrap();
+        let out = Fitter::default().fit(&problem, &layout, &[], None);
+        let u = analyse(&problem, &layout, out.best(), CovarianceKind::Auto).unwrap();
+        let n = x.len() as f64;
+        let xm = x.iter().sum::<f64>() / n;
+        let sxx: f64 = x.iter().map(|v| (v - xm).powi(2)).sum();
+        let s2 = out.best().ssr / (n - 2.0);
+        let se_slope = (s2 / sxx).sqrt();
+        let se_icpt = (s2 * (1.0 / n + xm * xm / sxx)).sqrt();
+        assert!((u.stderr[1].unwrap() - se_slope).abs() < 1e-6 * se_slope);
+        assert!((u.stderr[0].unwrap() - se_icpt).abs() < 1e-6 * se_icpt);
+        let corr = -xm / (sxx / n + xm * xm).sqrt();
+        assert!((u.correlation[0][1] - corr).abs() < 1e-6);
+        assert_eq!(u.dof, 10);
+        assert!(u.flags.is_empty(), "{:?}", u.flags);
+    }
+
+    #[test]
+    fn unidentifiable_combinations_are_flagged() {
+        // y = (c0 + c1) x: only the sum is determined.
+        struct Sum(Vec<f64>);
+        impl LeastSquares for Sum {
+            type Workspace = ();
+            fn n_residuals(&self) -> usize {
+                self.0.len()
+            }
+            fn workspace(&self) {}
+            fn residuals(&self, v: &[f64], _: &mut (), out: &mut [f64]) -> Result<(), String> {
+                for (o, x) in out.iter_mut().zip(&self.0) {
+                    *o = (v[0] + v[1]) * x - 3.0 * x - 0.01 * x.sin();
+                }
+                Ok(())
+            }
+        }
+        let problem = Sum((1..10).map(|i| i as f64).collect());
+        let layout = ParameterLayout::new(vec![
+            Parameter::new("c0", "-", "", Transform::Identity, 1.0, (0.0, 2.0)),
+            Parameter::new("c1", "-", "", Transform::Identity, 1.0, (0.0, 2.0)),
+        ])
+        .unwrap();
+        let fit = Fitter::default().local(&problem, &layout, 0, &[1.0, 1.0]);
+        let u = analyse(&problem, &layout, &fit, CovarianceKind::Auto).unwrap();
+        assert!(
+            u.flags.iter().any(|f| f.kind == FlagKind::NearSingular),
+            "{:?}",
+            u.flags
+        );
+        assert!(u.stderr.iter().all(|s| s.is_none()), "{:?}", u.stderr);
+    }
+}

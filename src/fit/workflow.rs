@@ -1,0 +1,779 @@
+//! # The fitting workflows behind `grindkin fit`
+//!
+//! - [`Method::OneSize`]: the thesis's way. First-order rates (D4) and BII breakage (D7)
+//!   per mono-sized feed, then D5 regressed on the rates and D6 on the B estimates. The
+//!   resulting model is then evaluated on every distribution (objective and RMSE of
+//!   cumulative passing), so it compares directly with a back-calculation.
+//! - [`Method::BackCalc`]: BallParam_Batch's way (DOMAIN.md §4). All D5 and D6 parameters
+//!   at once, by solving D1 for every distribution of every test and minimising the
+//!   objective (D8 by default), multi-started from the one-size estimates (when the data
+//!   have mono-sized feeds), the defaults and a spread of starts.
+//!
+//! Both return a [`FitResult`]: values, standard errors, 95 % intervals, correlations,
+//! flags, convergence status, objective, RMSE, per-test summaries and the predictions.
+
+use crate::fit::data::{FitData, FitError};
+use crate::fit::lsq::{ConvergenceStatus, FitOutcome, Fitter, LocalFit, Observer};
+use crate::fit::model::{AustinModel, ForwardModel, Predictions, SelectionForm};
+use crate::fit::objective::{passing_rmse_pct, BatchProblem, Objective};
+use crate::fit::one_size::{
+    self, BreakageRegression, OneSizeAnalysis, OneSizeSettings, SelectionRegression,
+};
+use crate::fit::params::{Parameter, ParameterLayout};
+use crate::fit::uncertainty::{self, sig, CovarianceKind, Flag, FlagKind, Uncertainty};
+use crate::pbm::selection::SizeConvention;
+use serde::Serialize;
+
+/// Which estimation method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// One-size-fraction method: D4 + D7 point estimates, then D5/D6 regressions.
+    OneSize,
+    /// Global back-calculation of D5 and D6 from every distribution (BallParam_Batch).
+    #[default]
+    BackCalc,
+}
+
+/// Which form of D5 to fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SelectionChoice {
+    /// The full D5 if the data show a rate maximum, else the pure power law (see
+    /// [`choose_form`]).
+    #[default]
+    Auto,
+    /// The pure power law.
+    PowerLaw,
+    /// The full D5.
+    Full,
+}
+
+/// Options of a fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitOptions {
+    /// Method.
+    pub method: Method,
+    /// D5 form.
+    pub selection: SelectionChoice,
+    /// Size representing a class in D5.
+    pub convention: SizeConvention,
+    /// Fit delta (non-normalisable D6); otherwise delta = 0.
+    pub fit_delta: bool,
+    /// Objective of the back-calculation (and of the reported evaluation).
+    pub objective: Objective,
+    /// Parameters held fixed, `(name, value)`.
+    pub fixed: Vec<(String, f64)>,
+    /// The multi-start fitter.
+    pub fitter: Fitter,
+    /// One-size-fraction settings.
+    pub one_size: OneSizeSettings,
+    /// Covariance estimator of the back-calculation.
+    pub covariance: CovarianceKind,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            method: Method::BackCalc,
+            selection: SelectionChoice::Auto,
+            convention: SizeConvention::UpperSize,
+            fit_delta: false,
+            objective: Objective::default(),
+            fixed: Vec::new(),
+            fitter: Fitter::default(),
+            one_size: OneSizeSettings::default(),
+            covariance: CovarianceKind::Auto,
+        }
+    }
+}
+
+/// One parameter of a fit result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParameterEstimate {
+    /// Name.
+    pub name: String,
+    /// Unit.
+    pub unit: String,
+    /// Meaning.
+    pub description: String,
+    /// Estimate (natural units).
+    pub value: f64,
+    /// Standard error (delta method); `None` if fixed or not determined.
+    pub stderr: Option<f64>,
+    /// 95 % interval; `None` if fixed or not determined.
+    pub ci95: Option<(f64, f64)>,
+    /// Held fixed.
+    pub fixed: bool,
+}
+
+/// Per-test summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TestSummary {
+    /// Test id.
+    pub id: String,
+    /// Feed class label, for mono-sized feeds.
+    pub feed_class: Option<String>,
+    /// First-order rate of the feed class [1/min] (D4), for mono-sized feeds.
+    pub s_first_order: Option<f64>,
+    /// Its standard error [1/min].
+    pub s_first_order_stderr: Option<f64>,
+    /// RMSE of cumulative % passing of the fitted model on this test [%].
+    pub rmse_pct: Option<f64>,
+}
+
+/// Summary of a multi-start run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StartsSummary {
+    /// Starts run.
+    pub total: usize,
+    /// Starts that converged.
+    pub converged: usize,
+    /// Starts that ended within 0.1 % of the best objective.
+    pub near_best: usize,
+    /// Residual evaluations over all starts.
+    pub evaluations: usize,
+    /// Evaluations that failed (replaced by the penalty).
+    pub failed_evaluations: usize,
+}
+
+/// The result of a fit.
+#[derive(Debug, Clone)]
+pub struct FitResult {
+    /// Method used.
+    pub method: Method,
+    /// The model fitted (form, convention, delta).
+    pub model: AustinModel,
+    /// Parameter estimates, model order.
+    pub parameters: Vec<ParameterEstimate>,
+    /// Names of the rows/columns of [`FitResult::correlation`].
+    pub correlation_names: Vec<String>,
+    /// Correlation matrix of the free parameters (`None` where not estimated, e.g.
+    /// between the D5 and D6 regressions of the one-size method).
+    pub correlation: Vec<Vec<Option<f64>>>,
+    /// Convergence status.
+    pub status: ConvergenceStatus,
+    /// Objective used for evaluation.
+    pub objective: Objective,
+    /// Sum of squared residuals of the objective on all distributions.
+    pub ssr: f64,
+    /// RMSE of cumulative % passing over all distributions [%].
+    pub rmse_pct: f64,
+    /// Residuals and degrees of freedom of the objective.
+    pub n_residuals: usize,
+    /// Degrees of freedom (residuals - free parameters) of the objective.
+    pub dof: usize,
+    /// Covariance estimator behind the standard errors.
+    pub covariance: CovarianceKind,
+    /// Per-test summaries.
+    pub per_test: Vec<TestSummary>,
+    /// Predicted distributions at the estimates.
+    pub predictions: Predictions,
+    /// The one-size analysis, when the data have mono-sized feeds.
+    pub one_size: Option<OneSizeAnalysis>,
+    /// Flags (identifiability, curvature, convergence).
+    pub flags: Vec<Flag>,
+    /// Notes about choices made.
+    pub notes: Vec<String>,
+    /// Multi-start summary (back-calculation) or regression summary (one-size).
+    pub starts: StartsSummary,
+}
+
+impl FitResult {
+    /// Natural values of all parameters, model order.
+    pub fn values(&self) -> Vec<f64> {
+        self.parameters.iter().map(|p| p.value).collect()
+    }
+
+    /// The estimate named `name`.
+    pub fn parameter(&self, name: &str) -> Option<&ParameterEstimate> {
+        self.parameters.iter().find(|p| p.name == name)
+    }
+
+    /// Whether the fit converged.
+    pub fn converged(&self) -> bool {
+        self.status.converged()
+    }
+}
+
+/// The D5 form to fit: the choice, or for [`SelectionChoice::Auto`] the full D5 when the
+/// first-order rates show a maximum (a coarser feed class breaking slower than a finer
+/// one), the pure power law when they do not, and the full D5 when there are no
+/// first-order rates (checked after the fit). The note says why.
+pub fn choose_form(
+    choice: SelectionChoice,
+    analysis: Option<&OneSizeAnalysis>,
+) -> (SelectionForm, Option<String>) {
+    match choice {
+        SelectionChoice::PowerLaw => (SelectionForm::PowerLaw, None),
+        SelectionChoice::Full => (SelectionForm::Full, None),
+        SelectionChoice::Auto => match analysis {
+            Some(a) if a.shows_rate_maximum() => (
+                SelectionForm::Full,
+                Some(
+                    "D5 with its maximum: the first-order rates peak inside the tested feed \
+                     sizes"
+                        .into(),
+                ),
+            ),
+            Some(_) => (
+                SelectionForm::PowerLaw,
+                Some(
+                    "D5 as a pure power law: the first-order rates still rise at the coarsest \
+                     feed, so no class shows the maximum (mu, lambda would not be identified)"
+                        .into(),
+                ),
+            ),
+            None => (SelectionForm::Full, None),
+        },
+    }
+}
+
+/// The model's parameters with the user's fixed values applied.
+fn apply_fixed(
+    mut params: Vec<Parameter>,
+    fixed: &[(String, f64)],
+    form: SelectionForm,
+) -> Result<ParameterLayout, FitError> {
+    for (name, value) in fixed {
+        let Some(p) = params.iter_mut().find(|p| &p.name == name) else {
+            let known: Vec<&str> = params.iter().map(|p| p.name.as_str()).collect();
+            let hint = if form == SelectionForm::PowerLaw && (name == "mu" || name == "lambda") {
+                " (the pure power law has no mu or lambda; use --selection full)"
+            } else {
+                ""
+            };
+            return Err(FitError::Options(format!(
+                "cannot fix '{name}': the model's parameters are {known:?}{hint}"
+            )));
+        };
+        let (lo, hi) = p.transform.bounds();
+        if !(value.is_finite() && *value >= lo && *value <= hi) {
+            return Err(FitError::Options(format!(
+                "cannot fix {name} = {value}: outside its allowed range ({lo}, {hi}) {}",
+                p.unit
+            )));
+        }
+        *p = p.clone().fixed_at(*value);
+    }
+    ParameterLayout::new(params).map_err(FitError::Options)
+}
+
+/// Fits `data` with `options` (see the module docs). `observer` sees multi-start progress.
+pub fn fit_dataset(
+    data: &FitData,
+    options: &FitOptions,
+    observer: Option<Observer<'_>>,
+) -> Result<FitResult, FitError> {
+    match options.method {
+        Method::OneSize => fit_one_size(data, options),
+        Method::BackCalc => fit_backcalc(data, options, observer),
+    }
+}
+
+fn test_summaries(
+    data: &FitData,
+    analysis: Option<&OneSizeAnalysis>,
+    per_test_rmse: &[Option<f64>],
+) -> Vec<TestSummary> {
+    data.tests
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            let fo = analysis.and_then(|a| a.first_order.iter().find(|f| f.test == t.id));
+            TestSummary {
+                id: t.id.clone(),
+                feed_class: t.feed_class.map(|j| data.classes(k).label(j)),
+                s_first_order: fo.map(|f| f.rate_per_min),
+                s_first_order_stderr: fo.and_then(|f| f.rate_stderr),
+                rmse_pct: per_test_rmse[k],
+            }
+        })
+        .collect()
+}
+
+fn fit_one_size(data: &FitData, options: &FitOptions) -> Result<FitResult, FitError> {
+    let analysis = one_size::analyse(data, options.convention, &options.one_size)?;
+    let (form, note) = choose_form(options.selection, Some(&analysis));
+    let model = AustinModel {
+        selection: form,
+        convention: options.convention,
+        fit_delta: options.fit_delta,
+    };
+    let layout = apply_fixed(model.parameters(data), &options.fixed, form)?;
+    let ns = model.n_selection();
+    let mut notes: Vec<String> = data.notes.clone();
+    notes.extend(note);
+    notes.extend(analysis.notes.iter().cloned());
+
+    // D5 on the first-order rates.
+    let sel_layout =
+        ParameterLayout::new(layout.parameters()[..ns].to_vec()).map_err(FitError::Options)?;
+    let sel_problem = SelectionRegression::from_analysis(&analysis, form == SelectionForm::Full);
+    if sel_problem.sizes_mm.len() < sel_layout.n_free() {
+        return Err(FitError::Dataset {
+            file: data.source.clone(),
+            message: format!(
+                "too few feed sizes: the D5 regression of the one-size-fraction method has {} \
+                 free parameters but only {} mono-sized feed class(es); fix parameters, fit \
+                 the power law (--selection power-law) or use --method backcalc",
+                sel_layout.n_free(),
+                sel_problem.sizes_mm.len()
+            ),
+        });
+    }
+    let mut sel_start = sel_layout.default_values();
+    for (k, g) in sel_problem.initial_guess().into_iter().enumerate() {
+        if !sel_layout.parameters()[k].fixed {
+            sel_start[k] = g;
+        }
+    }
+    let sel_fit = options
+        .fitter
+        .fit(&sel_problem, &sel_layout, &[sel_start], None);
+    let sel_unc = uncertainty::analyse(
+        &sel_problem,
+        &sel_layout,
+        sel_fit.best(),
+        CovarianceKind::Classical,
+    )
+    .map_err(FitError::StartFailed)?;
+
+    // D6 on the BII estimates.
+    let brk_layout =
+        ParameterLayout::new(layout.parameters()[ns..].to_vec()).map_err(FitError::Options)?;
+    let brk_problem = BreakageRegression::from_estimates(&analysis.bii, &data.reference);
+    if brk_problem.points.len() < brk_layout.n_free() {
+        return Err(FitError::Dataset {
+            file: data.source.clone(),
+            message: format!(
+                "too few BII estimates ({}) for the {} free D6 parameters",
+                brk_problem.points.len(),
+                brk_layout.n_free()
+            ),
+        });
+    }
+    let brk_fit = options.fitter.fit(
+        &brk_problem,
+        &brk_layout,
+        &[brk_layout.default_values()],
+        None,
+    );
+    let brk_best = canonical_breakage(&options.fitter, &brk_problem, &brk_layout, brk_fit.best());
+    let brk_unc = uncertainty::analyse(
+        &brk_problem,
+        &brk_layout,
+        &brk_best,
+        CovarianceKind::Classical,
+    )
+    .map_err(FitError::StartFailed)?;
+
+    let mut values = sel_fit.best().values.clone();
+    values.extend_from_slice(&brk_best.values);
+    let status = match (&sel_fit.best().status, &brk_best.status) {
+        (a, _) if !a.converged() => a.clone(),
+        (_, b) if !b.converged() => b.clone(),
+        (a, _) => a.clone(),
+    };
+    let mut flags = Vec::new();
+    for (what, u) in [("D5 regression", &sel_unc), ("D6 regression", &brk_unc)] {
+        for f in &u.flags {
+            let mut f = f.clone();
+            f.message = format!("{what}: {}", f.message);
+            flags.push(f);
+        }
+    }
+    flags.extend(analysis.flags.iter().cloned());
+    flags.extend(model.identifiability(&values, data));
+    flags.extend(atypical(&model, &values));
+
+    let parameters = estimates(&layout, &values, &[(&sel_unc, 0), (&brk_unc, ns)]);
+    let (correlation_names, correlation) = merged_correlation(
+        &layout,
+        &[(&sel_layout, &sel_unc, 0), (&brk_layout, &brk_unc, ns)],
+    );
+    let problem = BatchProblem::new(&model, data, options.objective).map_err(FitError::Options)?;
+    let predictions = problem.predict(&values).map_err(FitError::StartFailed)?;
+    let ssr = ssr_of(&problem, &values)?;
+    let (rmse_pct, per_test_rmse) = passing_rmse_pct(data, &predictions);
+    let dof = problem.layout.sites.len().saturating_sub(layout.n_free());
+    Ok(FitResult {
+        method: Method::OneSize,
+        model,
+        parameters,
+        correlation_names,
+        correlation,
+        status,
+        objective: options.objective,
+        ssr,
+        rmse_pct,
+        n_residuals: problem.layout.sites.len(),
+        dof,
+        covariance: CovarianceKind::Classical,
+        per_test: test_summaries(data, Some(&analysis), &per_test_rmse),
+        predictions,
+        one_size: Some(analysis),
+        flags,
+        notes,
+        starts: StartsSummary {
+            total: sel_fit.local.len() + brk_fit.local.len(),
+            converged: sel_fit.n_converged() + brk_fit.n_converged(),
+            near_best: sel_fit.n_near_best(1e-3) + brk_fit.n_near_best(1e-3),
+            evaluations: evaluations(&sel_fit) + evaluations(&brk_fit),
+            failed_evaluations: failed(&sel_fit) + failed(&brk_fit),
+        },
+    })
+}
+
+fn evaluations(o: &FitOutcome) -> usize {
+    o.local.iter().map(|l| l.evaluations).sum()
+}
+
+fn failed(o: &FitOutcome) -> usize {
+    o.local.iter().map(|l| l.failed_evaluations).sum()
+}
+
+fn ssr_of<M: ForwardModel>(problem: &BatchProblem<'_, M>, values: &[f64]) -> Result<f64, FitError> {
+    use crate::fit::lsq::{evaluate, LeastSquares};
+    let mut ws = problem.workspace();
+    let mut r = vec![0.0; problem.n_residuals()];
+    evaluate(problem, values, &mut ws, &mut r).map_err(FitError::StartFailed)?;
+    Ok(r.iter().map(|x| x * x).sum())
+}
+
+/// D6 is symmetric under `(phi, gamma, beta) -> (1 - phi, beta, gamma)` when `delta = 0`.
+/// The convention is `gamma < beta` (gamma the fine branch); a fit that ended the other
+/// way round is re-polished from the mirrored point so its uncertainty is computed there.
+fn canonical_breakage<P: crate::fit::lsq::LeastSquares>(
+    fitter: &Fitter,
+    problem: &P,
+    layout: &ParameterLayout,
+    best: &LocalFit,
+) -> LocalFit {
+    let idx = |n: &str| layout.index_of(n);
+    let (Some(phi), Some(gamma), Some(beta), Some(delta)) =
+        (idx("phi"), idx("gamma"), idx("beta"), idx("delta"))
+    else {
+        return best.clone();
+    };
+    let v = &best.values;
+    let params = layout.parameters();
+    let all_free = !params[phi].fixed && !params[gamma].fixed && !params[beta].fixed;
+    if !(all_free && v[delta] == 0.0 && v[gamma] > v[beta]) {
+        return best.clone();
+    }
+    let mut mirrored = v.clone();
+    mirrored[phi] = 1.0 - v[phi];
+    mirrored[gamma] = v[beta];
+    mirrored[beta] = v[gamma];
+    let polished = fitter.local(problem, layout, best.start_index, &mirrored);
+    if polished.status.converged() && polished.ssr <= best.ssr * (1.0 + 1e-6) + 1e-300 {
+        polished
+    } else {
+        best.clone()
+    }
+}
+
+/// Parameter estimates from values and uncertainties of blocks starting at `offset`.
+fn estimates(
+    layout: &ParameterLayout,
+    values: &[f64],
+    blocks: &[(&Uncertainty, usize)],
+) -> Vec<ParameterEstimate> {
+    layout
+        .parameters()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let (u, off) = blocks
+                .iter()
+                .rev()
+                .find(|(_, off)| k >= *off)
+                .expect("block 0 starts at 0");
+            ParameterEstimate {
+                name: p.name.clone(),
+                unit: p.unit.clone(),
+                description: p.description.clone(),
+                value: values[k],
+                stderr: u.stderr.get(k - off).copied().flatten(),
+                ci95: u.ci95.get(k - off).copied().flatten(),
+                fixed: p.fixed,
+            }
+        })
+        .collect()
+}
+
+/// A block-diagonal correlation matrix over the free parameters of `layout` from
+/// sub-fits (layout, uncertainty, offset in the full parameter list).
+fn merged_correlation(
+    layout: &ParameterLayout,
+    blocks: &[(&ParameterLayout, &Uncertainty, usize)],
+) -> (Vec<String>, Vec<Vec<Option<f64>>>) {
+    let names: Vec<String> = layout
+        .free()
+        .iter()
+        .map(|&k| layout.parameters()[k].name.clone())
+        .collect();
+    let mut matrix = vec![vec![None; names.len()]; names.len()];
+    let pos = |full: usize| layout.free().iter().position(|&k| k == full);
+    for (sub, u, off) in blocks {
+        for (a, &ka) in sub.free().iter().enumerate() {
+            for (b, &kb) in sub.free().iter().enumerate() {
+                if let (Some(i), Some(j)) = (pos(ka + off), pos(kb + off)) {
+                    matrix[i][j] = Some(u.correlation[a][b]);
+                }
+            }
+        }
+    }
+    (names, matrix)
+}
+
+/// Values outside the ranges typical of ores (DOMAIN.md §3).
+fn atypical(model: &AustinModel, values: &[f64]) -> Vec<Flag> {
+    let ns = model.n_selection();
+    let ranges = [
+        ("alpha", values[1], 0.5, 1.5),
+        ("phi", values[ns], 0.4, 0.9),
+        ("gamma", values[ns + 1], 0.5, 1.5),
+        ("beta", values[ns + 2], 2.5, 6.0),
+    ];
+    ranges
+        .iter()
+        .filter(|(_, v, lo, hi)| v < lo || v > hi)
+        .map(|(name, v, lo, hi)| Flag {
+            parameters: vec![name.to_string()],
+            kind: FlagKind::Atypical,
+            message: format!(
+                "{name} = {} is outside the range typical of ores ({lo}-{hi}, DOMAIN.md §3)",
+                sig(*v)
+            ),
+        })
+        .collect()
+}
+
+fn fit_backcalc(
+    data: &FitData,
+    options: &FitOptions,
+    observer: Option<Observer<'_>>,
+) -> Result<FitResult, FitError> {
+    data.check_for_backcalc()?;
+    let mut notes: Vec<String> = data.notes.clone();
+    // One-size estimates: per-test rates for the summary and the first start.
+    let analysis = if data.tests.iter().any(|t| t.feed_class.is_some()) {
+        match one_size::analyse(data, options.convention, &options.one_size) {
+            Ok(a) => Some(a),
+            Err(e) => {
+                notes.push(format!(
+                    "one-size-fraction estimates unavailable ({e}); starts from defaults"
+                ));
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let (form, note) = choose_form(options.selection, analysis.as_ref());
+    notes.extend(note);
+    let mut result = backcalc_with(data, options, form, analysis.as_ref(), observer)?;
+    if options.selection == SelectionChoice::Auto
+        && analysis.is_none()
+        && result
+            .flags
+            .iter()
+            .any(|f| f.kind == FlagKind::NoRateMaximum)
+    {
+        notes.push(
+            "the full D5 found no rate maximum inside the data, so the pure power law was \
+             fitted instead (mu and lambda are not identified by these data)"
+                .into(),
+        );
+        result = backcalc_with(data, options, SelectionForm::PowerLaw, None, observer)?;
+    }
+    if let Some(a) = &analysis {
+        result.flags.extend(a.flags.iter().cloned());
+        notes.extend(a.notes.iter().cloned());
+    }
+    notes.append(&mut result.notes);
+    result.notes = notes;
+    result.per_test = test_summaries(
+        data,
+        analysis.as_ref(),
+        &result
+            .per_test
+            .iter()
+            .map(|t| t.rmse_pct)
+            .collect::<Vec<_>>(),
+    );
+    result.one_size = analysis;
+    Ok(result)
+}
+
+/// One-size estimates as a start of the back-calculation: the D5 and D6 regressions,
+/// quietly (any failure just drops this start).
+fn one_size_start(
+    data: &FitData,
+    model: &AustinModel,
+    layout: &ParameterLayout,
+    analysis: &OneSizeAnalysis,
+) -> Option<Vec<f64>> {
+    let ns = model.n_selection();
+    let quick = Fitter {
+        spread_starts: 2,
+        parallel: false,
+        ..Fitter::default()
+    };
+    let mut start = layout.default_values();
+    let sel_layout = ParameterLayout::new(layout.parameters()[..ns].to_vec()).ok()?;
+    let sel = SelectionRegression::from_analysis(analysis, model.selection == SelectionForm::Full);
+    if sel.sizes_mm.len() >= sel_layout.n_free() {
+        let mut s0 = sel_layout.default_values();
+        for (k, g) in sel.initial_guess().into_iter().enumerate() {
+            if !sel_layout.parameters()[k].fixed {
+                s0[k] = g;
+            }
+        }
+        let f = quick.fit(&sel, &sel_layout, &[s0], None);
+        if f.best().status.converged() || f.best().ssr.is_finite() {
+            start[..ns].copy_from_slice(&f.best().values);
+        }
+    }
+    let brk_layout = ParameterLayout::new(layout.parameters()[ns..].to_vec()).ok()?;
+    let brk = BreakageRegression::from_estimates(&analysis.bii, &data.reference);
+    if brk.points.len() >= brk_layout.n_free() {
+        let f = quick.fit(&brk, &brk_layout, &[brk_layout.default_values()], None);
+        let best = canonical_breakage(&quick, &brk, &brk_layout, f.best());
+        if best.ssr.is_finite() {
+            start[ns..].copy_from_slice(&best.values);
+        }
+    }
+    Some(start)
+}
+
+fn backcalc_with(
+    data: &FitData,
+    options: &FitOptions,
+    form: SelectionForm,
+    analysis: Option<&OneSizeAnalysis>,
+    observer: Option<Observer<'_>>,
+) -> Result<FitResult, FitError> {
+    let model = AustinModel {
+        selection: form,
+        convention: options.convention,
+        fit_delta: options.fit_delta,
+    };
+    let layout = apply_fixed(model.parameters(data), &options.fixed, form)?;
+    let problem = BatchProblem::new(&model, data, options.objective).map_err(FitError::Options)?;
+    let mut starts = Vec::new();
+    if let Some(a) = analysis {
+        starts.extend(one_size_start(data, &model, &layout, a));
+    }
+    starts.push(layout.default_values());
+    let outcome = options.fitter.fit(&problem, &layout, &starts, observer);
+    let best = outcome.best();
+    if let ConvergenceStatus::Failed(reason) = &best.status {
+        return Err(FitError::StartFailed(reason.clone()));
+    }
+    let best = canonical_breakage(&options.fitter, &problem, &layout, best);
+    let unc = uncertainty::analyse(&problem, &layout, &best, options.covariance)
+        .map_err(FitError::StartFailed)?;
+    let mut flags = unc.flags.clone();
+    flags.extend(model.identifiability(&best.values, data));
+    flags.extend(atypical(&model, &best.values));
+    flags.extend(multiple_minima(&outcome, &best, &layout, &unc));
+    if !best.status.converged() {
+        flags.push(Flag {
+            parameters: vec![],
+            kind: FlagKind::NotConverged,
+            message: format!(
+                "the best start did not converge: {}",
+                best.status.describe()
+            ),
+        });
+    }
+    let predictions = problem
+        .predict(&best.values)
+        .map_err(FitError::StartFailed)?;
+    let (rmse_pct, per_test_rmse) = passing_rmse_pct(data, &predictions);
+    let parameters = estimates(&layout, &best.values, &[(&unc, 0)]);
+    let (correlation_names, correlation) = merged_correlation(&layout, &[(&layout, &unc, 0)]);
+    let mut notes = Vec::new();
+    if best.failed_evaluations > 0 {
+        notes.push(format!(
+            "{} trial evaluation(s) of the best start failed (invalid parameter combinations) \
+             and were rejected by the solver",
+            best.failed_evaluations
+        ));
+    }
+    Ok(FitResult {
+        method: Method::BackCalc,
+        model,
+        parameters,
+        correlation_names,
+        correlation,
+        status: best.status.clone(),
+        objective: options.objective,
+        ssr: best.ssr,
+        rmse_pct,
+        n_residuals: unc.n_residuals,
+        dof: unc.dof,
+        covariance: unc.covariance,
+        per_test: test_summaries(data, analysis, &per_test_rmse),
+        predictions,
+        one_size: None,
+        flags,
+        notes,
+        starts: StartsSummary {
+            total: outcome.local.len(),
+            converged: outcome.n_converged(),
+            near_best: outcome.n_near_best(1e-3),
+            evaluations: evaluations(&outcome),
+            failed_evaluations: failed(&outcome),
+        },
+    })
+}
+
+/// Starts that ended within 1 % of the best objective but more than 3 standard errors
+/// away in some parameter: a flat valley with several near-equivalent solutions.
+fn multiple_minima(
+    outcome: &FitOutcome,
+    best: &LocalFit,
+    layout: &ParameterLayout,
+    unc: &Uncertainty,
+) -> Option<Flag> {
+    let free = layout.free();
+    let params = layout.parameters();
+    let mut worst: Option<(usize, f64, f64)> = None;
+    let mut count = 0;
+    for l in &outcome.local {
+        if !l.status.converged() || l.ssr > best.ssr * 1.01 {
+            continue;
+        }
+        let mut far = None;
+        for &k in free {
+            let Some(se) = unc.stderr[k] else { continue };
+            let d = (l.values[k] - best.values[k]).abs();
+            if se > 0.0
+                && d > 3.0 * se
+                && far.is_none_or(|(_, _, dd): (usize, f64, f64)| d / se > dd)
+            {
+                far = Some((k, l.values[k], d / se));
+            }
+        }
+        if let Some(f) = far {
+            count += 1;
+            if worst.is_none_or(|w| f.2 > w.2) {
+                worst = Some(f);
+            }
+        }
+    }
+    worst.map(|(k, other, _)| Flag {
+        parameters: vec![params[k].name.clone()],
+        kind: FlagKind::MultipleMinima,
+        message: format!(
+            "{count} start(s) ended within 1 % of the best objective at clearly different \
+             parameters (e.g. {} = {} instead of {}): the objective has a flat valley here",
+            params[k].name,
+            sig(other),
+            sig(best.values[k])
+        ),
+    })
+}
