@@ -5,10 +5,11 @@
 //! noise-free model fractions into realistic laboratory sieve analyses:
 //!
 //! - [`SievingNoise`]: a sample of `sample_mass_g` is sieved; each sieve's mass carries a
-//!   relative error (default CV 2.5 %, the 2-3 % of routine sieving) plus a small absolute
-//!   error (balance and brushing, default 0.02 g); each sample loses a random 0.2-1.5 % of
-//!   its mass (dust and sieve blinding), taken mostly from the fines; masses are rounded
-//!   to the balance resolution (0.01 g).
+//!   relative error (default CV 2.5 %, the 2-3 % of routine sieving) that moves mass
+//!   between screens without changing the total, plus a small absolute error (balance and
+//!   brushing, default 0.02 g); each sample loses a random 0.2-1.5 % of its mass (dust and
+//!   sieve blinding), taken mostly from the fines; masses are rounded to the balance
+//!   resolution (0.01 g).
 //! - [`mono_size_feed`]: a narrow feed class as it comes off the sieve shaker (mostly in the
 //!   class, with a little misplaced undersize).
 //! - [`SyntheticDataset`]: a complete dataset folder (`dataset.toml`, `sieves.csv`,
@@ -41,7 +42,10 @@ pub fn rng(seed: u64) -> Rng {
 pub struct SievingNoise {
     /// Mass of the sample sieved [g].
     pub sample_mass_g: f64,
-    /// Relative standard deviation of the mass on each sieve [-].
+    /// Relative standard deviation of the mass on each sieve before the sample is closed
+    /// to its total [-]. A screen holding a share `w` ends with a relative error of about
+    /// `relative_sd * sqrt((1 - w)^2 + sum_(j != i) w_j^2)`: the full value on minor
+    /// screens, less on a screen holding most of the sample.
     pub relative_sd: f64,
     /// Absolute standard deviation of each weighed mass [g].
     pub absolute_sd_g: f64,
@@ -89,15 +93,20 @@ impl SievingNoise {
         // towards the finest classes (dust, fines stuck in the mesh).
         let fine_weight: Vec<f64> = (0..n).map(|k| fractions[k] * (k + 1) as f64).collect();
         let fine_total: f64 = fine_weight.iter().sum::<f64>().max(f64::MIN_POSITIVE);
+        // Sieving errors move mass between screens; the sample total is only changed by
+        // the losses. Relative errors per screen, then rescaled to the sample mass.
+        let shares: Vec<f64> = fractions
+            .iter()
+            .map(|&w| (w * (1.0 + self.relative_sd * standard.sample(rng))).max(0.0))
+            .collect();
+        let share_total: f64 = shares.iter().sum::<f64>().max(f64::MIN_POSITIVE);
         (0..n)
             .map(|k| {
-                let true_mass = self.sample_mass_g * fractions[k];
+                let sieved = self.sample_mass_g * shares[k] / share_total;
                 let lost = self.sample_mass_g
                     * loss
                     * (0.5 * fractions[k] + 0.5 * fine_weight[k] / fine_total);
-                let noisy = (true_mass - lost) * (1.0 + self.relative_sd * standard.sample(rng))
-                    + self.absolute_sd_g * standard.sample(rng);
-                let m = noisy.max(0.0);
+                let m = (sieved - lost + self.absolute_sd_g * standard.sample(rng)).max(0.0);
                 if self.resolution_g > 0.0 {
                     (m / self.resolution_g).round() * self.resolution_g
                 } else {
@@ -234,7 +243,18 @@ mod tests {
         let mean: f64 = samples.iter().map(|s| s[0]).sum::<f64>() / 4000.0;
         let sd = (samples.iter().map(|s| (s[0] - mean).powi(2)).sum::<f64>() / 3999.0).sqrt();
         assert!((mean / 250.0 - 1.0).abs() < 0.003, "mean {mean}");
-        assert!((sd / 250.0 - 0.025).abs() < 0.002, "cv {}", sd / 250.0);
+        // Rescaling to the sample mass removes part of the spread of a dominant screen:
+        // relative sd = cv sqrt((1 - w)^2 + sum_(j != i) w_j^2) = 0.616 cv for w = 0.5 here,
+        // and 0.99 cv for the 20 % screen.
+        let cv = sd / 250.0;
+        assert!((0.0135..0.0175).contains(&cv), "cv {cv}");
+        let third: f64 = samples.iter().map(|s| s[2]).sum::<f64>() / 4000.0;
+        let sd3 = (samples.iter().map(|s| (s[2] - third).powi(2)).sum::<f64>() / 3999.0).sqrt();
+        assert!(
+            (0.0225..0.027).contains(&(sd3 / 100.0)),
+            "cv of the 20 % class {}",
+            sd3 / 100.0
+        );
         let lossy = SievingNoise {
             relative_sd: 0.0,
             absolute_sd_g: 0.0,

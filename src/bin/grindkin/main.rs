@@ -4,7 +4,10 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod common;
 mod dem;
+mod predict;
+mod synth;
 
 /// Grinding kinetics for batch ball mills: fit, predict, blend, diagnose, and a DEM of the mill.
 #[derive(Parser)]
@@ -16,6 +19,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Predict the product size distribution of a batch grind (D1) for a feed and times.
+    Predict(predict::PredictArgs),
+    /// Generate the bundled reconstructed datasets (ore-data/) from their recipes.
+    Synth(synth::SynthArgs),
     /// Discrete-element simulation of the mill charge.
     #[command(subcommand)]
     Dem(dem::DemCommand),
@@ -24,6 +31,8 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Predict(args) => predict::run(args),
+        Command::Synth(args) => synth::run(args),
         Command::Dem(cmd) => dem::run(cmd),
     };
     match result {
