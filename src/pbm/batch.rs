@@ -8,9 +8,13 @@
 //!   `a_ii = w_i(0) - sum_{j<i} a_ij`. About `n^3/6` multiply-adds per feed, then `n` exponentials
 //!   and `n^2/2` multiply-adds per time: the fast path.
 //! - **Matrix exponential** of the lower-triangular `A t` (scaling and squaring with Padé
-//!   approximants, nalgebra's `exp`). Used whenever two rates that can interact are equal
-//!   or nearly equal, where the factor `1/(S_i - S_j)` of D3 would amplify round-off;
-//!   the switch is set so that both paths agree far below 1e-9 at the threshold.
+//!   approximants, nalgebra's `exp`). Used whenever Reid's form would lose accuracy: when
+//!   two interacting rates are equal or nearly equal (the factor `1/(S_i - S_j)` of D3), or
+//!   when a long chain of moderately close rates makes the coefficients `a_ij` large and
+//!   of alternating sign, so that the sum cancels (fine sieve series with a flat S curve).
+//!   The second case is detected per feed from the coefficients themselves: the
+//!   amplification `max_i sum_j |a_ij| / sum_i w_i(0)` bounds the round-off of D3 at about
+//!   `amplification * 1e-16`, and above [`REID_MAX_AMPLIFICATION`] the exponential is used.
 //!
 //! A class whose rate is zero never breaks (the pan always); its column of `a` vanishes
 //! below the diagonal, so it never triggers the robust path.
@@ -31,6 +35,10 @@ use nalgebra::{DMatrix, DVector};
 /// like `eps / gap` per near-degenerate pair, so 1e-4 keeps it near 1e-12 while leaving the
 /// fast path for all practical D5 curves (adjacent sqrt(2) classes differ by ~20-40 %).
 pub const REID_MIN_RELATIVE_GAP: f64 = 1e-4;
+
+/// Largest cancellation amplification `max_i sum_j |a_ij| / sum_i w_i(0)` for which Reid's
+/// form is trusted; it bounds D3's round-off near `1e3 * 1e-16 = 1e-13` of the feed mass.
+pub const REID_MAX_AMPLIFICATION: f64 = 1e3;
 
 /// How an exact linear batch solution is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -135,9 +143,21 @@ impl BatchGrinding {
         &self.breakage
     }
 
-    /// The evaluation [`Self::solve`] uses: Reid unless interacting rates nearly coincide.
+    /// The method the rates allow: Reid unless two interacting rates nearly coincide.
+    /// [`Self::solve`] may still use the exponential for a feed whose Reid coefficients
+    /// cancel badly (see [`Self::method_for`]).
     pub fn method(&self) -> ExactMethod {
         self.method
+    }
+
+    /// The method [`Self::solve`] uses for `feed`: Reid if the rates allow it and the
+    /// coefficients' amplification is at most [`REID_MAX_AMPLIFICATION`].
+    pub fn method_for(&self, feed: &[f64]) -> ExactMethod {
+        if self.method == ExactMethod::Reid && self.reid(feed).amplification() <= REID_MAX_AMPLIFICATION {
+            ExactMethod::Reid
+        } else {
+            ExactMethod::MatrixExponential
+        }
     }
 
     /// The system matrix `A = (b - I) diag(S)` of `dw/dt = A w` [1/min].
@@ -165,12 +185,59 @@ impl BatchGrinding {
     }
 
     /// Class fractions (or masses) at each time in `times_min` [min] from the feed `feed`
-    /// (same unit; pan last), with the automatically chosen method.
+    /// (same unit; pan last): Reid where it is accurate, the exponential otherwise.
     pub fn solve(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
-        self.solve_with(self.method, feed, times_min)
+        let n = self.n_classes();
+        let mut ws = BatchWorkspace::new(n);
+        let mut flat = vec![0.0; n * times_min.len()];
+        self.solve_into(feed, times_min, &mut ws, &mut flat)?;
+        Ok(flat.chunks(n).map(<[f64]>::to_vec).collect())
     }
 
-    /// As [`Self::solve`], forcing `method`. Reid on nearly equal rates is refused.
+    /// The allocation-free form of [`Self::solve`] for repeated evaluation (fitting):
+    /// writes the state at `times_min[k]` into `out[k * n..(k + 1) * n]` and returns the
+    /// method used.
+    pub fn solve_into(
+        &self,
+        feed: &[f64],
+        times_min: &[f64],
+        ws: &mut BatchWorkspace,
+        out: &mut [f64],
+    ) -> Result<ExactMethod, SolveError> {
+        let n = self.n_classes();
+        check_feed(feed, n)?;
+        check_times(times_min)?;
+        if out.len() != n * times_min.len() {
+            return Err(ModelError::Dimension(format!("output of {} values for {} times x {n} classes", out.len(), times_min.len())).into());
+        }
+        if ws.reid.n != n {
+            *ws = BatchWorkspace::new(n);
+        }
+        if self.method == ExactMethod::Reid {
+            self.reid_into(feed, &mut ws.reid);
+            if ws.reid.amplification() <= REID_MAX_AMPLIFICATION {
+                for (t, w) in times_min.iter().zip(out.chunks_mut(n)) {
+                    ws.reid.evaluate(*t, w);
+                }
+                return Ok(ExactMethod::Reid);
+            }
+        }
+        self.exponential_into(feed, times_min, out);
+        Ok(ExactMethod::MatrixExponential)
+    }
+
+    fn exponential_into(&self, feed: &[f64], times_min: &[f64], out: &mut [f64]) {
+        let n = self.n_classes();
+        let a = self.system_matrix();
+        let w0 = DVector::from_column_slice(feed);
+        for (&t, w) in times_min.iter().zip(out.chunks_mut(n)) {
+            let wt = (&a * t).exp() * &w0;
+            w.copy_from_slice(wt.as_slice());
+        }
+    }
+
+    /// As [`Self::solve`], forcing `method` (for cross-checks). Reid is refused only when
+    /// two interacting rates nearly coincide; its amplification is not checked here.
     pub fn solve_with(
         &self,
         method: ExactMethod,
@@ -180,6 +247,7 @@ impl BatchGrinding {
         let n = self.n_classes();
         check_feed(feed, n)?;
         check_times(times_min)?;
+        let mut flat = vec![0.0; n * times_min.len()];
         match method {
             ExactMethod::Reid => {
                 if self.method != ExactMethod::Reid {
@@ -190,28 +258,18 @@ impl BatchGrinding {
                     ));
                 }
                 let mut reid = self.reid(feed);
-                let mut out = vec![vec![0.0; n]; times_min.len()];
-                for (t, w) in times_min.iter().zip(out.iter_mut()) {
+                for (t, w) in times_min.iter().zip(flat.chunks_mut(n)) {
                     reid.evaluate(*t, w);
                 }
-                Ok(out)
             }
-            ExactMethod::MatrixExponential => {
-                let a = self.system_matrix();
-                let w0 = DVector::from_column_slice(feed);
-                Ok(times_min
-                    .iter()
-                    .map(|&t| {
-                        let w = (&a * t).exp() * &w0;
-                        w.iter().copied().collect()
-                    })
-                    .collect())
-            }
+            ExactMethod::MatrixExponential => self.exponential_into(feed, times_min, &mut flat),
         }
+        Ok(flat.chunks(n).map(<[f64]>::to_vec).collect())
     }
 
     /// Reid's coefficients `a_ij` (D3) for the feed `feed`. Requires distinct interacting
-    /// rates ([`Self::method`] is [`ExactMethod::Reid`]); otherwise use [`Self::solve`].
+    /// rates ([`Self::method`] is [`ExactMethod::Reid`]) and is only accurate when the
+    /// returned [`ReidSolution::amplification`] is small; [`Self::solve_into`] checks both.
     pub fn reid(&self, feed: &[f64]) -> ReidSolution {
         let mut sol = ReidSolution::zeros(self.n_classes());
         self.reid_into(feed, &mut sol);
@@ -245,6 +303,24 @@ impl BatchGrinding {
             }
             a[i * n + i] = diag;
         }
+        let total: f64 = feed.iter().sum();
+        let worst = (0..n)
+            .map(|i| a[i * n..i * n + i + 1].iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        sol.amplification = if total > 0.0 { worst / total } else { 1.0 };
+    }
+}
+
+/// Reusable buffers for [`BatchGrinding::solve_into`].
+#[derive(Debug, Clone)]
+pub struct BatchWorkspace {
+    reid: ReidSolution,
+}
+
+impl BatchWorkspace {
+    /// Buffers for `n` classes.
+    pub fn new(n: usize) -> Self {
+        Self { reid: ReidSolution::zeros(n) }
     }
 }
 
@@ -256,6 +332,7 @@ pub struct ReidSolution {
     /// Row-major lower-triangular `a_ij`.
     coefficients: Vec<f64>,
     exponentials: Vec<f64>,
+    amplification: f64,
 }
 
 impl ReidSolution {
@@ -266,7 +343,14 @@ impl ReidSolution {
             rates: vec![0.0; n],
             coefficients: vec![0.0; n * n],
             exponentials: vec![0.0; n],
+            amplification: 1.0,
         }
+    }
+
+    /// Cancellation amplification `max_i sum_j |a_ij| / sum_i w_i(0)`: D3's round-off is
+    /// about this times 1e-16 of the feed mass. 1 means no cancellation at all.
+    pub fn amplification(&self) -> f64 {
+        self.amplification
     }
 
     /// Coefficient `a_ij` of D3 (mass unit of the feed).

@@ -12,8 +12,12 @@
 //!   embedded first-order error estimate) with the model's Jacobian. Slower per unit of
 //!   accuracy, but unconditionally stable: for rates that span many orders of magnitude.
 //!
-//! [`Integrator::Auto`] runs the explicit method and, only if it reports stiffness, redoes
-//! the solve with the implicit one; the returned [`IntegrationStats`] says which ran.
+//! [`Integrator::Auto`] runs the explicit method with stiffness detection; if it reports
+//! stiffness it reruns it with detection off (accurate, with steps limited by stability,
+//! fine for the mild stiffness of grinding, where `max S * t` rarely exceeds 1e4), and only
+//! if that exceeds the step budget falls back to the implicit method, with tolerances no
+//! tighter than [`IMPLICIT_MIN_TOLERANCE`] (an order-2 method cannot reach 1e-11 in
+//! reasonable time). The returned [`IntegrationStats`] says which ran.
 //!
 //! ## References
 //! - Dormand, J.R., Prince, P.J. (1980). A family of embedded Runge-Kutta formulae.
@@ -28,6 +32,9 @@ use crate::pbm::kinetics::GrindingKinetics;
 use nalgebra::{DMatrix, DVector};
 use ode_solvers::dop_shared::{IntegrationError, OutputType, System};
 use ode_solvers::Dopri5;
+
+/// Tightest relative tolerance the Auto mode asks of the order-2 implicit fallback.
+pub const IMPLICIT_MIN_TOLERANCE: f64 = 1e-7;
 
 /// Which method integrates the balance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -113,11 +120,21 @@ pub fn integrate(
         return Err(crate::error::ModelError::Psd(format!("initial state holds {v}")).into());
     }
     match settings.method {
-        Integrator::Explicit => explicit(kinetics, initial, times_min, settings),
+        Integrator::Explicit => explicit(kinetics, initial, times_min, settings, true),
         Integrator::Implicit => implicit(kinetics, initial, times_min, settings),
-        Integrator::Auto => match explicit(kinetics, initial, times_min, settings) {
+        Integrator::Auto => match explicit(kinetics, initial, times_min, settings, true) {
             Err(SolveError::Stiff { .. }) => {
-                let mut t = implicit(kinetics, initial, times_min, settings)?;
+                let mut t = match explicit(kinetics, initial, times_min, settings, false) {
+                    Err(SolveError::Integration { .. }) => {
+                        let relaxed = IntegratorSettings {
+                            relative_tolerance: settings.relative_tolerance.max(IMPLICIT_MIN_TOLERANCE),
+                            absolute_tolerance: settings.absolute_tolerance.max(IMPLICIT_MIN_TOLERANCE * 1e-2),
+                            ..*settings
+                        };
+                        implicit(kinetics, initial, times_min, &relaxed)?
+                    }
+                    other => other?,
+                };
                 t.stats.stiffness_detected = true;
                 Ok(t)
             }
@@ -139,6 +156,7 @@ fn explicit(
     initial: &[f64],
     times_min: &[f64],
     settings: &IntegratorSettings,
+    detect_stiffness: bool,
 ) -> Result<Trajectory, SolveError> {
     let mut stats = IntegrationStats::default();
     let mut states = Vec::with_capacity(times_min.len());
@@ -161,7 +179,7 @@ fn explicit(
                 t_out - t,
                 0.0,
                 settings.max_steps,
-                1000,
+                if detect_stiffness { 1000 } else { u32::MAX },
                 OutputType::Sparse,
             );
             let s = solver.integrate().map_err(|e| match e {
