@@ -9,11 +9,20 @@
 //! - `matrix_exponential`: the robust path on the same case, the baseline of the ratios.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use grindkin::pbm::{AustinBreakage, AustinSelection, BatchGrinding, BatchWorkspace, BreakageFunction, ExactMethod, SelectionFunction, SizeConvention};
+use grindkin::pbm::{
+    AustinBreakage, AustinSelection, BatchGrinding, BatchWorkspace, BreakageFunction, ExactMethod,
+    SelectionFunction, SizeConvention,
+};
 use grindkin::sizes::{sqrt2_series, SizeClasses};
 use std::hint::black_box;
 
-fn setup() -> (SizeClasses, SelectionFunction, BreakageFunction, Vec<f64>, Vec<f64>) {
+fn setup() -> (
+    SizeClasses,
+    SelectionFunction,
+    BreakageFunction,
+    Vec<f64>,
+    Vec<f64>,
+) {
     let classes = SizeClasses::new(sqrt2_series(4.75, 0.075)).unwrap();
     assert_eq!(classes.n_classes(), 14);
     let selection = SelectionFunction::Austin {
@@ -37,7 +46,11 @@ fn bench(c: &mut Criterion) {
     let mut ws = BatchWorkspace::new(n);
     let mut out = vec![0.0; n * times.len()];
     group.bench_function("reid_solve_into", |b| {
-        b.iter(|| model.solve_into(black_box(&feed), black_box(&times), &mut ws, &mut out).unwrap())
+        b.iter(|| {
+            model
+                .solve_into(black_box(&feed), black_box(&times), &mut ws, &mut out)
+                .unwrap()
+        })
     });
     let mut reid = model.reid(&feed);
     let mut w = vec![0.0; n];
@@ -51,12 +64,17 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("build_and_solve", |b| {
         b.iter(|| {
-            let m = BatchGrinding::from_functions(black_box(&classes), &selection, &breakage).unwrap();
+            let m =
+                BatchGrinding::from_functions(black_box(&classes), &selection, &breakage).unwrap();
             m.solve(black_box(&feed), &times).unwrap()
         })
     });
     group.bench_function("matrix_exponential", |b| {
-        b.iter(|| model.solve_with(ExactMethod::MatrixExponential, black_box(&feed), &times).unwrap())
+        b.iter(|| {
+            model
+                .solve_with(ExactMethod::MatrixExponential, black_box(&feed), &times)
+                .unwrap()
+        })
     });
     group.finish();
 }

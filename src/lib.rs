@@ -13,10 +13,13 @@
 //! - [`io`]: `sieves.csv`, `dataset.toml`, `params.toml`, safe output writing.
 //! - [`plot`]: line charts and heat maps as PNG + SVG.
 //! - [`synth`]: realistic sieve data from known models (tests, reconstructed data sets).
+//! - [`blend`]: multi-component grinding of ore blends (additive, energy-split and
+//!   excess-efficiency interaction models).
 //! - [`dem`]: the soft-sphere DEM of the mill charge (geometry, contact, neighbour search,
 //!   integration, measurement).
 #![warn(missing_docs)]
 
+pub mod blend;
 pub mod dem;
 pub mod error;
 pub mod io;

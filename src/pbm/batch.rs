@@ -153,7 +153,9 @@ impl BatchGrinding {
     /// The method [`Self::solve`] uses for `feed`: Reid if the rates allow it and the
     /// coefficients' amplification is at most [`REID_MAX_AMPLIFICATION`].
     pub fn method_for(&self, feed: &[f64]) -> ExactMethod {
-        if self.method == ExactMethod::Reid && self.reid(feed).amplification() <= REID_MAX_AMPLIFICATION {
+        if self.method == ExactMethod::Reid
+            && self.reid(feed).amplification() <= REID_MAX_AMPLIFICATION
+        {
             ExactMethod::Reid
         } else {
             ExactMethod::MatrixExponential
@@ -208,7 +210,12 @@ impl BatchGrinding {
         check_feed(feed, n)?;
         check_times(times_min)?;
         if out.len() != n * times_min.len() {
-            return Err(ModelError::Dimension(format!("output of {} values for {} times x {n} classes", out.len(), times_min.len())).into());
+            return Err(ModelError::Dimension(format!(
+                "output of {} values for {} times x {n} classes",
+                out.len(),
+                times_min.len()
+            ))
+            .into());
         }
         if ws.reid.n != n {
             *ws = BatchWorkspace::new(n);
@@ -320,7 +327,9 @@ pub struct BatchWorkspace {
 impl BatchWorkspace {
     /// Buffers for `n` classes.
     pub fn new(n: usize) -> Self {
-        Self { reid: ReidSolution::zeros(n) }
+        Self {
+            reid: ReidSolution::zeros(n),
+        }
     }
 }
 

@@ -127,8 +127,12 @@ pub fn integrate(
                 let mut t = match explicit(kinetics, initial, times_min, settings, false) {
                     Err(SolveError::Integration { .. }) => {
                         let relaxed = IntegratorSettings {
-                            relative_tolerance: settings.relative_tolerance.max(IMPLICIT_MIN_TOLERANCE),
-                            absolute_tolerance: settings.absolute_tolerance.max(IMPLICIT_MIN_TOLERANCE * 1e-2),
+                            relative_tolerance: settings
+                                .relative_tolerance
+                                .max(IMPLICIT_MIN_TOLERANCE),
+                            absolute_tolerance: settings
+                                .absolute_tolerance
+                                .max(IMPLICIT_MIN_TOLERANCE * 1e-2),
                             ..*settings
                         };
                         implicit(kinetics, initial, times_min, &relaxed)?

@@ -331,17 +331,6 @@ fn gold_classes() -> SizeClasses {
     SizeClasses::with_top(GOLD_SIEVES_MM.to_vec(), 2.36).expect("valid sieve series")
 }
 
-/// Per-component rate multipliers `kappa e_k` of a blend under the energy-split model:
-/// `e_k = S_k^-theta / sum_m x_m S_m^-theta`, so that `sum_k x_k e_k = 1`.
-pub fn energy_split_factors(top_rates: &[f64], fractions: &[f64], theta: f64) -> Vec<f64> {
-    let norm: f64 = top_rates
-        .iter()
-        .zip(fractions)
-        .map(|(s, x)| x * s.powf(-theta))
-        .sum();
-    top_rates.iter().map(|s| s.powf(-theta) / norm).collect()
-}
-
 /// Apparent first-order rate [1/min] of the top class from fractions at `times`: least
 /// squares slope of ln(w_1(t)/w_1(0)) through the origin over times where w_1 > 1 %.
 pub fn apparent_top_rate(times: &[f64], top_fraction: &[f64]) -> f64 {
@@ -384,7 +373,7 @@ fn blend_truth(
         .map(|(o, _)| o.selection.rate_at(classes.upper_size_mm(0)))
         .collect();
     let x: Vec<f64> = parts.iter().map(|(_, x)| *x).collect();
-    let split = energy_split_factors(&top_rates, &x, GOLD_ENERGY_SPLIT_THETA);
+    let split = crate::blend::energy_split(&top_rates, &x, GOLD_ENERGY_SPLIT_THETA);
     let feed = mono_size_feed(classes, 0, 0.97);
     let solve = |kappa: f64| -> Result<(Vec<Vec<f64>>, f64), SolveError> {
         let mut total = vec![vec![0.0; classes.n_classes()]; times.len()];

@@ -6,7 +6,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 fn bundled(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("ore-data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("ore-data")
+        .join(name)
 }
 
 #[test]
@@ -16,7 +18,13 @@ fn bundled_datasets_load() {
     assert!(m.tests().iter().all(|t| t.sieves.samples.len() == 10));
     let g = Dataset::load(&bundled("gold-blends")).unwrap();
     assert_eq!(g.tests().iter().filter(|t| t.spec.is_blend()).count(), 4);
-    assert_eq!(g.tests().iter().filter(|t| t.spec.pure_ore() == Some("L")).count(), 3);
+    assert_eq!(
+        g.tests()
+            .iter()
+            .filter(|t| t.spec.pure_ore() == Some("L"))
+            .count(),
+        3
+    );
     // Sample losses of 0.2-1.5 % keep every closure within the warning threshold.
     for t in m.tests().iter().chain(g.tests().iter()) {
         for c in &t.sieves.closure {
@@ -32,7 +40,9 @@ fn folder(toml: &str, csv: &str) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
     fs::write(dir.path().join("dataset.toml"), toml).unwrap();
     fs::write(dir.path().join("sieves.csv"), csv).unwrap();
-    let result = Dataset::load(dir.path()).map(|_| String::new()).unwrap_or_else(|e| e.to_string());
+    let result = Dataset::load(dir.path())
+        .map(|_| String::new())
+        .unwrap_or_else(|e| e.to_string());
     (dir, result)
 }
 
@@ -45,13 +55,19 @@ fn a_consistent_folder_loads() {
 #[test]
 fn rows_of_an_undeclared_test_are_refused() {
     let (_d, e) = folder(TOML, &format!("{CSV}C,0,1.0,1,\nC,0,0,0,\n"));
-    assert!(e.contains("sieves.csv:8") && e.contains("'C'") && e.contains("unknown test"), "{e}");
+    assert!(
+        e.contains("sieves.csv:8") && e.contains("'C'") && e.contains("unknown test"),
+        "{e}"
+    );
 }
 
 #[test]
 fn a_declared_test_without_rows_is_refused() {
     let (_d, e) = folder(&format!("{TOML}\n[[test]]\nid = \"D\"\n"), CSV);
-    assert!(e.contains("dataset.toml:") && e.contains("'D'") && e.contains("no rows"), "{e}");
+    assert!(
+        e.contains("dataset.toml:") && e.contains("'D'") && e.contains("no rows"),
+        "{e}"
+    );
 }
 
 #[test]

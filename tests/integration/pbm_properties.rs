@@ -2,20 +2,28 @@
 //! mass to 1e-12, never goes negative beyond round-off, and matches the general integrator.
 
 use grindkin::pbm::integrate::{integrate, Integrator, IntegratorSettings};
-use grindkin::pbm::{AustinBreakage, AustinSelection, BatchGrinding, BreakageFunction, ExactMethod, SelectionFunction, SizeConvention};
+use grindkin::pbm::{
+    AustinBreakage, AustinSelection, BatchGrinding, BreakageFunction, ExactMethod,
+    SelectionFunction, SizeConvention,
+};
 use grindkin::sizes::SizeClasses;
 use proptest::prelude::*;
 
 /// A strictly decreasing sieve series with random ratios between 1.15 and 2.
 fn sieve_series() -> impl Strategy<Value = Vec<f64>> {
-    (4usize..18, 0.5f64..6.0, proptest::collection::vec(1.15f64..2.0, 18)).prop_map(|(n, top, ratios)| {
-        let mut s = vec![top];
-        for r in ratios.iter().take(n - 1) {
-            let last = *s.last().unwrap();
-            s.push(last / r);
-        }
-        s
-    })
+    (
+        4usize..18,
+        0.5f64..6.0,
+        proptest::collection::vec(1.15f64..2.0, 18),
+    )
+        .prop_map(|(n, top, ratios)| {
+            let mut s = vec![top];
+            for r in ratios.iter().take(n - 1) {
+                let last = *s.last().unwrap();
+                s.push(last / r);
+            }
+            s
+        })
 }
 
 #[derive(Debug, Clone)]
@@ -31,22 +39,45 @@ struct Case {
 fn case() -> impl Strategy<Value = Case> {
     (
         sieve_series(),
-        (0.01f64..3.0, 0.3f64..1.8, 0.3f64..10.0, 0.5f64..5.0, any::<bool>()),
+        (
+            0.01f64..3.0,
+            0.3f64..1.8,
+            0.3f64..10.0,
+            0.5f64..5.0,
+            any::<bool>(),
+        ),
         any::<bool>(),
         (0.0f64..1.0, 0.3f64..1.6, 2.0f64..7.0),
         proptest::collection::vec(0.0f64..1.0, 20),
         0.1f64..60.0,
     )
-        .prop_map(|(sieves, (a, alpha, mu, lambda, max), geo, (phi, gamma, beta), raw_feed, t_max)| {
-            let n = sieves.len() + 1;
-            let mut feed: Vec<f64> = raw_feed.into_iter().take(n).collect();
-            feed[n - 1] *= 0.1;
-            let total: f64 = feed.iter().sum::<f64>() + 1e-12;
-            feed.iter_mut().for_each(|v| *v /= total);
-            let selection = if max { AustinSelection::with_maximum(a, alpha, mu, lambda) } else { AustinSelection::power_law(a, alpha) };
-            let convention = if geo { SizeConvention::GeometricMean } else { SizeConvention::UpperSize };
-            Case { sieves, selection, convention, breakage: AustinBreakage::normalisable(phi, gamma, beta), feed, t_max }
-        })
+        .prop_map(
+            |(sieves, (a, alpha, mu, lambda, max), geo, (phi, gamma, beta), raw_feed, t_max)| {
+                let n = sieves.len() + 1;
+                let mut feed: Vec<f64> = raw_feed.into_iter().take(n).collect();
+                feed[n - 1] *= 0.1;
+                let total: f64 = feed.iter().sum::<f64>() + 1e-12;
+                feed.iter_mut().for_each(|v| *v /= total);
+                let selection = if max {
+                    AustinSelection::with_maximum(a, alpha, mu, lambda)
+                } else {
+                    AustinSelection::power_law(a, alpha)
+                };
+                let convention = if geo {
+                    SizeConvention::GeometricMean
+                } else {
+                    SizeConvention::UpperSize
+                };
+                Case {
+                    sieves,
+                    selection,
+                    convention,
+                    breakage: AustinBreakage::normalisable(phi, gamma, beta),
+                    feed,
+                    t_max,
+                }
+            },
+        )
 }
 
 proptest! {
@@ -102,7 +133,10 @@ fn flat_rates_on_a_fine_series_fall_back_to_the_exponential() {
     let classes = SizeClasses::new(sieves).unwrap();
     let model = BatchGrinding::from_functions(
         &classes,
-        &SelectionFunction::Austin { params: AustinSelection::power_law(0.01, 0.3), convention: SizeConvention::UpperSize },
+        &SelectionFunction::Austin {
+            params: AustinSelection::power_law(0.01, 0.3),
+            convention: SizeConvention::UpperSize,
+        },
         &BreakageFunction::Austin(AustinBreakage::normalisable(0.0, 0.3, 4.8)),
     )
     .unwrap();

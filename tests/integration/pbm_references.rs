@@ -3,7 +3,10 @@
 
 use grindkin::pbm::integrate::{integrate, Integrator, IntegratorSettings};
 use grindkin::pbm::kinetics::{ConstantRates, VariableRateGrinding};
-use grindkin::pbm::{AustinBreakage, AustinSelection, BatchGrinding, BreakageFunction, BreakageMatrix, ExactMethod, SelectionFunction, SizeConvention};
+use grindkin::pbm::{
+    AustinBreakage, AustinSelection, BatchGrinding, BreakageFunction, BreakageMatrix, ExactMethod,
+    SelectionFunction, SizeConvention,
+};
 use grindkin::sizes::{sqrt2_series, SizeClasses};
 
 /// Three-class cascade A -> B -> C with rates k1, k2 (the classic closed form).
@@ -13,10 +16,23 @@ fn cascade_closed_form() {
     let mut b = vec![0.0; 9];
     b[3] = 1.0;
     b[7] = 1.0;
-    let m = BatchGrinding::new(vec![k1, k2, 0.0], BreakageMatrix::from_distribution(3, b).unwrap()).unwrap();
+    let m = BatchGrinding::new(
+        vec![k1, k2, 0.0],
+        BreakageMatrix::from_distribution(3, b).unwrap(),
+    )
+    .unwrap();
     let times: Vec<f64> = (0..=20).map(|k| 0.5 * k as f64).collect();
     let exact = m.solve(&[1.0, 0.0, 0.0], &times).unwrap();
-    let ode = integrate(&m, &[1.0, 0.0, 0.0], &times, &IntegratorSettings { method: Integrator::Explicit, ..Default::default() }).unwrap();
+    let ode = integrate(
+        &m,
+        &[1.0, 0.0, 0.0],
+        &times,
+        &IntegratorSettings {
+            method: Integrator::Explicit,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     for ((t, w), y) in times.iter().zip(&exact).zip(&ode.states) {
         let a = (-k1 * t).exp();
         let bb = k1 / (k2 - k1) * ((-k1 * t).exp() - (-k2 * t).exp());
@@ -29,12 +45,30 @@ fn cascade_closed_form() {
     }
 }
 
-fn realistic(sieves: Vec<f64>, a: f64, alpha: f64, mu: f64, lambda: f64, phi: f64, gamma: f64, beta: f64, delta: f64) -> (SizeClasses, BatchGrinding) {
+fn realistic(
+    sieves: Vec<f64>,
+    a: f64,
+    alpha: f64,
+    mu: f64,
+    lambda: f64,
+    phi: f64,
+    gamma: f64,
+    beta: f64,
+    delta: f64,
+) -> (SizeClasses, BatchGrinding) {
     let c = SizeClasses::new(sieves).unwrap();
     let m = BatchGrinding::from_functions(
         &c,
-        &SelectionFunction::Austin { params: AustinSelection::with_maximum(a, alpha, mu, lambda), convention: SizeConvention::UpperSize },
-        &BreakageFunction::Austin(AustinBreakage { phi, gamma, beta, delta }),
+        &SelectionFunction::Austin {
+            params: AustinSelection::with_maximum(a, alpha, mu, lambda),
+            convention: SizeConvention::UpperSize,
+        },
+        &BreakageFunction::Austin(AustinBreakage {
+            phi,
+            gamma,
+            beta,
+            delta,
+        }),
     )
     .unwrap();
     (c, m)
@@ -44,23 +78,60 @@ fn realistic(sieves: Vec<f64>, a: f64, alpha: f64, mu: f64, lambda: f64, phi: f6
 /// with a rate maximum inside the size range and non-normalisable breakage.
 #[test]
 fn three_solvers_agree_on_a_realistic_model() {
-    let (c, m) = realistic(sqrt2_series(4.75, 0.075), 1.2, 1.1, 2.0, 3.5, 0.6, 0.9, 5.1, 0.1);
+    let (c, m) = realistic(
+        sqrt2_series(4.75, 0.075),
+        1.2,
+        1.1,
+        2.0,
+        3.5,
+        0.6,
+        0.9,
+        5.1,
+        0.1,
+    );
     assert_eq!(m.method(), ExactMethod::Reid);
     let mut feed = vec![0.0; c.n_classes()];
     feed[2] = 0.97;
     feed[3] = 0.03;
     let times = [0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0];
     let reid = m.solve_with(ExactMethod::Reid, &feed, &times).unwrap();
-    let expm = m.solve_with(ExactMethod::MatrixExponential, &feed, &times).unwrap();
-    let ode = integrate(&m, &feed, &times, &IntegratorSettings { method: Integrator::Explicit, ..Default::default() }).unwrap();
-    let variable = VariableRateGrinding::new(m.breakage().clone(), ConstantRates(m.selection_rates().to_vec()));
-    let ode2 = integrate(&variable, &feed, &times, &IntegratorSettings { method: Integrator::Explicit, ..Default::default() }).unwrap();
+    let expm = m
+        .solve_with(ExactMethod::MatrixExponential, &feed, &times)
+        .unwrap();
+    let ode = integrate(
+        &m,
+        &feed,
+        &times,
+        &IntegratorSettings {
+            method: Integrator::Explicit,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let variable = VariableRateGrinding::new(
+        m.breakage().clone(),
+        ConstantRates(m.selection_rates().to_vec()),
+    );
+    let ode2 = integrate(
+        &variable,
+        &feed,
+        &times,
+        &IntegratorSettings {
+            method: Integrator::Explicit,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     for k in 0..times.len() {
         let mass: f64 = reid[k].iter().sum();
         assert!((mass - 1.0).abs() < 1e-12, "mass {mass}");
         for i in 0..c.n_classes() {
             assert!((reid[k][i] - expm[k][i]).abs() < 1e-12);
-            assert!((reid[k][i] - ode.states[k][i]).abs() < 1e-9, "t={} class {i}", times[k]);
+            assert!(
+                (reid[k][i] - ode.states[k][i]).abs() < 1e-9,
+                "t={} class {i}",
+                times[k]
+            );
             assert!((reid[k][i] - ode2.states[k][i]).abs() < 1e-9);
             assert!(reid[k][i] >= -1e-15);
         }
@@ -70,7 +141,17 @@ fn three_solvers_agree_on_a_realistic_model() {
 /// D4: the top class of a one-size feed decays exactly as exp(-S_1 t).
 #[test]
 fn first_order_disappearance_of_the_top_class() {
-    let (c, m) = realistic(sqrt2_series(2.36, 0.106), 0.7, 1.0, 5.0, 2.0, 0.6, 1.0, 4.0, 0.0);
+    let (c, m) = realistic(
+        sqrt2_series(2.36, 0.106),
+        0.7,
+        1.0,
+        5.0,
+        2.0,
+        0.6,
+        1.0,
+        4.0,
+        0.0,
+    );
     let mut feed = vec![0.0; c.n_classes()];
     feed[0] = 1.0;
     let s1 = m.selection_rates()[0];
