@@ -47,28 +47,17 @@ fn cascade_closed_form() {
 
 fn realistic(
     sieves: Vec<f64>,
-    a: f64,
-    alpha: f64,
-    mu: f64,
-    lambda: f64,
-    phi: f64,
-    gamma: f64,
-    beta: f64,
-    delta: f64,
+    selection: AustinSelection,
+    breakage: AustinBreakage,
 ) -> (SizeClasses, BatchGrinding) {
     let c = SizeClasses::new(sieves).unwrap();
     let m = BatchGrinding::from_functions(
         &c,
         &SelectionFunction::Austin {
-            params: AustinSelection::with_maximum(a, alpha, mu, lambda),
+            params: selection,
             convention: SizeConvention::UpperSize,
         },
-        &BreakageFunction::Austin(AustinBreakage {
-            phi,
-            gamma,
-            beta,
-            delta,
-        }),
+        &BreakageFunction::Austin(breakage),
     )
     .unwrap();
     (c, m)
@@ -80,14 +69,13 @@ fn realistic(
 fn three_solvers_agree_on_a_realistic_model() {
     let (c, m) = realistic(
         sqrt2_series(4.75, 0.075),
-        1.2,
-        1.1,
-        2.0,
-        3.5,
-        0.6,
-        0.9,
-        5.1,
-        0.1,
+        AustinSelection::with_maximum(1.2, 1.1, 2.0, 3.5),
+        AustinBreakage {
+            phi: 0.6,
+            gamma: 0.9,
+            beta: 5.1,
+            delta: 0.1,
+        },
     );
     assert_eq!(m.method(), ExactMethod::Reid);
     let mut feed = vec![0.0; c.n_classes()];
@@ -143,14 +131,13 @@ fn three_solvers_agree_on_a_realistic_model() {
 fn first_order_disappearance_of_the_top_class() {
     let (c, m) = realistic(
         sqrt2_series(2.36, 0.106),
-        0.7,
-        1.0,
-        5.0,
-        2.0,
-        0.6,
-        1.0,
-        4.0,
-        0.0,
+        AustinSelection::with_maximum(0.7, 1.0, 5.0, 2.0),
+        AustinBreakage {
+            phi: 0.6,
+            gamma: 1.0,
+            beta: 4.0,
+            delta: 0.0,
+        },
     );
     let mut feed = vec![0.0; c.n_classes()];
     feed[0] = 1.0;
