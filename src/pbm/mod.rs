@@ -8,9 +8,12 @@
 //! - [`kinetics`]: models whose rates depend on time or state.
 //! - [`integrate`]: the general integrator for those models.
 //! - [`model`]: an ore model (classes + selection + breakage) and its predictions.
+//! - [`effects`]: effects beyond first-order grinding (fines cushioning, strength
+//!   distribution, chipping) as forward models.
 
 pub mod batch;
 pub mod breakage;
+pub mod effects;
 pub mod integrate;
 pub mod kinetics;
 pub mod model;

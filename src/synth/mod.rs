@@ -15,10 +15,12 @@
 //! - [`SyntheticDataset`]: a complete dataset folder (`dataset.toml`, `sieves.csv`,
 //!   `truth.toml` with the generating parameters, `README.md` saying how it was made).
 //! - [`recipes`]: the bundled `ore-data/` sets.
+//! - [`hidden`]: datasets hiding one physical effect of DOMAIN.md §6, for `diagnose`.
 //!
 //! Every generator takes a seed and uses the portable Xoshiro256++ generator, so a seed
 //! reproduces the same files on every machine.
 
+pub mod hidden;
 pub mod recipes;
 
 use crate::io::atomic::{prepare_report_dir, write_atomic, Overwrite};

@@ -1,8 +1,9 @@
 //! `grindkin synth`: regenerate the bundled reconstructed datasets.
 
 use crate::common::overwrite;
-use anyhow::{Context, Result};
+use anyhow::{anyhow, Context, Result};
 use clap::{Args, ValueEnum};
+use grindkin::synth::hidden::{hidden_effect_dataset, Effect};
 use grindkin::synth::recipes;
 use std::path::PathBuf;
 
@@ -13,6 +14,8 @@ pub enum Recipe {
     Malachite,
     /// Gold ores S, L, N and blends A-D (ore-data/gold-blends).
     GoldBlends,
+    /// A synthetic dataset hiding one physical effect (--effect), for `grindkin diagnose`.
+    Hidden,
 }
 
 /// Arguments of `grindkin synth`.
@@ -26,6 +29,10 @@ pub struct SynthArgs {
     /// Random seed (defaults to the seed of the bundled data).
     #[arg(long)]
     seed: Option<u64>,
+    /// For `hidden`: the effect to hide (none, fines_cushioning, strength_distribution,
+    /// non_normalizable_breakage, coarse_abnormal_breakage, chipping, blend_interaction).
+    #[arg(long)]
+    effect: Option<String>,
     /// Replace an existing folder's files.
     #[arg(long)]
     force: bool,
@@ -40,6 +47,21 @@ pub fn run(args: SynthArgs) -> Result<()> {
         Recipe::GoldBlends => {
             let seed = args.seed.unwrap_or(recipes::GOLD_BLENDS_SEED);
             (recipes::gold_blends(seed)?, seed)
+        }
+        Recipe::Hidden => {
+            let id = args
+                .effect
+                .as_deref()
+                .ok_or_else(|| anyhow!("synth hidden needs --effect <identifier>"))?;
+            let effect = Effect::from_identifier(id).ok_or_else(|| {
+                let all: Vec<&str> = Effect::ALL.iter().map(|e| e.identifier()).collect();
+                anyhow!(
+                    "--effect {id}: unknown effect; use one of {}",
+                    all.join(", ")
+                )
+            })?;
+            let seed = args.seed.unwrap_or(1);
+            (hidden_effect_dataset(effect, seed)?, seed)
         }
     };
     data.write(&args.out, overwrite(args.force))

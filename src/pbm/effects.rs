@@ -1,0 +1,401 @@
+//! # Physical effects beyond first-order, normalisable grinding (DOMAIN.md §6)
+//!
+//! Forward models of the effects a simple first-order model misses, each as a
+//! [`GrindingModel`]: a batch model that predicts class fractions at given times from a
+//! feed. The plain first-order model (D1) is [`FirstOrder`]; the others extend it:
+//!
+//! | identifier | model | solved by |
+//! |---|---|---|
+//! | `fines_cushioning` | [`FinesCushioning`]: `S_i(t) = S_i / (1 + c F(t))`, `F` the fraction passing a fines size | general integrator (state-dependent rates) |
+//! | `strength_distribution` | [`StrengthDistribution`]: each class holds a weak share `f` breaking `rho` times faster than the strong rest, initial mean rate kept | two exact linear solves |
+//! | `chipping` | [`Chipping`]: every class also loses mass at rate `k_c` as chips that go straight into the classes below a chip size | exact (an augmented linear system) |
+//!
+//! `non_normalizable_breakage` and `coarse_abnormal_breakage` are parameters of D6
+//! (`delta`) and D5 (`mu`, `Lambda`) and need no new kinetics; `blend_interaction` is in
+//! [`crate::blend`].
+
+use crate::error::{ModelError, SolveError};
+use crate::pbm::batch::BatchGrinding;
+use crate::pbm::breakage::BreakageMatrix;
+use crate::pbm::integrate::{integrate, IntegratorSettings};
+use crate::pbm::kinetics::{SelectionRates, VariableRateGrinding};
+use crate::sizes::SizeClasses;
+
+/// A batch grinding model that predicts class fractions (pan last) at `times_min` from a
+/// feed (class fractions summing to 1).
+pub trait GrindingModel {
+    /// Class fractions at each time.
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError>;
+}
+
+/// The first-order linear model D1 (the baseline).
+#[derive(Debug, Clone)]
+pub struct FirstOrder(pub BatchGrinding);
+
+impl GrindingModel for FirstOrder {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        self.0.solve(feed, times_min)
+    }
+}
+
+/// Fines cushioning: accumulating fines absorb impact energy and slow all breakage,
+/// `S_i(t) = S_i / (1 + c F(t))` with `F(t)` the fraction of the charge finer than the
+/// fines size (a sieve of the classes).
+#[derive(Debug, Clone)]
+pub struct FinesCushioning {
+    base: BatchGrinding,
+    /// Cushioning strength `c` [-] (0: no effect).
+    pub strength: f64,
+    /// First class counted as fines: everything in it and below passes the fines sieve.
+    pub fines_class: usize,
+    /// Integrator settings.
+    pub settings: IntegratorSettings,
+}
+
+impl FinesCushioning {
+    /// Cushioning with strength `strength` of fines passing the sieve `fines_size_mm`
+    /// (which must be one of the sieves of `classes`).
+    pub fn new(
+        base: BatchGrinding,
+        classes: &SizeClasses,
+        strength: f64,
+        fines_size_mm: f64,
+    ) -> Result<Self, ModelError> {
+        if !(strength.is_finite() && strength >= 0.0) {
+            return Err(ModelError::Selection(format!(
+                "fines cushioning strength c = {strength} must be >= 0"
+            )));
+        }
+        let sieve = classes
+            .sieves_mm()
+            .iter()
+            .position(|&s| (s - fines_size_mm).abs() <= 1e-6 * s)
+            .ok_or_else(|| {
+                ModelError::Sizes(format!(
+                    "the fines size {fines_size_mm} mm is not one of the sieves"
+                ))
+            })?;
+        Ok(Self {
+            base,
+            strength,
+            fines_class: sieve + 1,
+            settings: IntegratorSettings::default(),
+        })
+    }
+}
+
+#[derive(Debug, Clone)]
+struct CushionedRates {
+    rates: Vec<f64>,
+    strength: f64,
+    fines_class: usize,
+}
+
+impl SelectionRates for CushionedRates {
+    fn selection_rates(&self, _time_min: f64, state: &[f64], rates: &mut [f64]) {
+        let total: f64 = state.iter().sum();
+        let fines: f64 = state[self.fines_class..].iter().sum();
+        let f = if total > 0.0 {
+            (fines / total).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let factor = 1.0 / (1.0 + self.strength * f);
+        for (r, s) in rates.iter_mut().zip(&self.rates) {
+            *r = s * factor;
+        }
+    }
+}
+
+impl GrindingModel for FinesCushioning {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        if self.strength == 0.0 {
+            return self.base.solve(feed, times_min);
+        }
+        let kinetics = VariableRateGrinding::new(
+            self.base.breakage().clone(),
+            CushionedRates {
+                rates: self.base.selection_rates().to_vec(),
+                strength: self.strength,
+                fines_class: self.fines_class,
+            },
+        );
+        Ok(integrate(&kinetics, feed, times_min, &self.settings)?.states)
+    }
+}
+
+/// A distribution of particle strength: a share `weak_fraction` of every class breaks
+/// `rate_ratio` times faster than the rest, and the progeny inherit the same split.
+/// Rates are scaled so the initial mean rate equals the base `S_i`:
+/// `f m_w + (1 - f) m_s = 1`, `m_w = rho m_s`. The top-class first-order plot then shows
+/// two slopes.
+#[derive(Debug, Clone)]
+pub struct StrengthDistribution {
+    weak: BatchGrinding,
+    strong: BatchGrinding,
+    /// Share of weak particles [-], in (0, 1).
+    pub weak_fraction: f64,
+    /// Ratio of weak to strong rates [-], >= 1.
+    pub rate_ratio: f64,
+}
+
+impl StrengthDistribution {
+    /// The two-population model around `base`.
+    pub fn new(
+        base: &BatchGrinding,
+        weak_fraction: f64,
+        rate_ratio: f64,
+    ) -> Result<Self, ModelError> {
+        if !(weak_fraction > 0.0 && weak_fraction < 1.0) {
+            return Err(ModelError::Selection(format!(
+                "weak fraction {weak_fraction} must be in (0, 1)"
+            )));
+        }
+        if !(rate_ratio.is_finite() && rate_ratio >= 1.0) {
+            return Err(ModelError::Selection(format!(
+                "weak/strong rate ratio {rate_ratio} must be >= 1"
+            )));
+        }
+        let strong_factor = 1.0 / (weak_fraction * rate_ratio + 1.0 - weak_fraction);
+        let scaled = |m: f64| {
+            BatchGrinding::new(
+                base.selection_rates().iter().map(|s| s * m).collect(),
+                base.breakage().clone(),
+            )
+        };
+        Ok(Self {
+            weak: scaled(strong_factor * rate_ratio)?,
+            strong: scaled(strong_factor)?,
+            weak_fraction,
+            rate_ratio,
+        })
+    }
+}
+
+impl GrindingModel for StrengthDistribution {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        let weak = self.weak.solve(feed, times_min)?;
+        let strong = self.strong.solve(feed, times_min)?;
+        let f = self.weak_fraction;
+        Ok(weak
+            .iter()
+            .zip(&strong)
+            .map(|(a, b)| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| f * x + (1.0 - f) * y)
+                    .collect()
+            })
+            .collect())
+    }
+}
+
+/// Surface breakage (chipping, abrasion): every class except the pan loses mass at rate
+/// `chip_rate` [1/min] while its particles stay in the class; the chips land directly in
+/// the classes finer than `chip_size_mm`, distributed as a fine-branch power law
+/// `B_chip(x) = (x / chip_size)^gamma_c` (`gamma_c` = [`Chipping::CHIP_GAMMA`]).
+/// Together with body breakage this is again linear: the effective rate of class `j` is
+/// `S_j + k_c` and its progeny mix `b_ij S_j + c_ij k_c`.
+#[derive(Debug, Clone)]
+pub struct Chipping {
+    combined: BatchGrinding,
+    /// Chipping rate `k_c` [1/min].
+    pub chip_rate: f64,
+    /// Size below which chips land [mm] (a sieve of the classes).
+    pub chip_size_mm: f64,
+}
+
+impl Chipping {
+    /// Shape exponent of the chip size distribution below the chip size.
+    pub const CHIP_GAMMA: f64 = 1.0;
+
+    /// Body breakage `base` plus chipping at rate `chip_rate` into classes below `chip_size_mm`.
+    pub fn new(
+        base: &BatchGrinding,
+        classes: &SizeClasses,
+        chip_rate: f64,
+        chip_size_mm: f64,
+    ) -> Result<Self, ModelError> {
+        if !(chip_rate.is_finite() && chip_rate >= 0.0) {
+            return Err(ModelError::Selection(format!(
+                "chipping rate {chip_rate} 1/min must be >= 0"
+            )));
+        }
+        let first = classes
+            .sieves_mm()
+            .iter()
+            .position(|&s| (s - chip_size_mm).abs() <= 1e-6 * s)
+            .ok_or_else(|| {
+                ModelError::Sizes(format!(
+                    "the chip size {chip_size_mm} mm is not one of the sieves"
+                ))
+            })?
+            + 1;
+        let n = classes.n_classes();
+        // Chip distribution over the classes at and below `first` (those passing the chip
+        // size): B_chip at the top of class i = (upper_i / chip_size)^gamma.
+        let cumulative = |i: usize| {
+            if i >= n {
+                0.0
+            } else {
+                (classes.upper_size_mm(i) / chip_size_mm)
+                    .powf(Self::CHIP_GAMMA)
+                    .min(1.0)
+            }
+        };
+        let chips: Vec<f64> = (0..n)
+            .map(|i| {
+                if i < first {
+                    0.0
+                } else if i == n - 1 {
+                    cumulative(i)
+                } else {
+                    cumulative(i) - cumulative(i + 1)
+                }
+            })
+            .collect();
+        let rates = base.selection_rates();
+        let mut new_rates = vec![0.0; n];
+        let mut distribution = vec![0.0; n * n];
+        for j in 0..n - 1 {
+            let total = rates[j] + chip_rate;
+            new_rates[j] = total;
+            if total == 0.0 {
+                distribution[(j + 1) * n + j] = 1.0;
+                continue;
+            }
+            // Chips from a class at or below the chip size go to the classes below it.
+            let (chip_start, chip_norm) = if j + 1 > first {
+                let norm: f64 = chips[j + 1..].iter().sum();
+                (j + 1, norm)
+            } else {
+                (first, 1.0)
+            };
+            for i in j + 1..n {
+                let chip = if i >= chip_start && chip_norm > 0.0 {
+                    chips[i] / chip_norm
+                } else if chip_norm == 0.0 && i == n - 1 {
+                    1.0
+                } else {
+                    0.0
+                };
+                distribution[i * n + j] =
+                    (base.breakage().distribution(i, j) * rates[j] + chip * chip_rate) / total;
+            }
+        }
+        let matrix = BreakageMatrix::from_distribution(n, distribution)?;
+        Ok(Self {
+            combined: BatchGrinding::new(new_rates, matrix)?,
+            chip_rate,
+            chip_size_mm,
+        })
+    }
+}
+
+impl GrindingModel for Chipping {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        self.combined.solve(feed, times_min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pbm::{
+        AustinBreakage, AustinSelection, BreakageFunction, SelectionFunction, SizeConvention,
+    };
+
+    fn base() -> (SizeClasses, BatchGrinding) {
+        let c = SizeClasses::new(crate::sizes::sqrt2_series(2.36, 0.075)).unwrap();
+        let m = BatchGrinding::from_functions(
+            &c,
+            &SelectionFunction::Austin {
+                params: AustinSelection::power_law(0.6, 1.0),
+                convention: SizeConvention::UpperSize,
+            },
+            &BreakageFunction::Austin(AustinBreakage::normalisable(0.6, 0.9, 4.5)),
+        )
+        .unwrap();
+        (c, m)
+    }
+
+    fn feed(n: usize) -> Vec<f64> {
+        let mut f = vec![0.0; n];
+        f[0] = 1.0;
+        f
+    }
+
+    #[test]
+    fn cushioning_slows_breakage_as_fines_accumulate_and_conserves_mass() {
+        let (c, m) = base();
+        let f = feed(c.n_classes());
+        let times = [1.0, 5.0, 15.0];
+        let plain = m.solve(&f, &times).unwrap();
+        let cushioned = FinesCushioning::new(m.clone(), &c, 3.0, 0.212)
+            .unwrap()
+            .predict(&f, &times)
+            .unwrap();
+        for (p, q) in plain.iter().zip(&cushioned) {
+            assert!((q.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            assert!(q[0] >= p[0], "the top class breaks slower");
+        }
+        // At short times there are few fines, so the two barely differ; later they diverge.
+        let early = (cushioned[0][0] - plain[0][0]) / plain[0][0];
+        let late = (cushioned[2][0] - plain[2][0]) / plain[2][0];
+        assert!(late > 5.0 * early, "early {early}, late {late}");
+        let none = FinesCushioning::new(m.clone(), &c, 0.0, 0.212)
+            .unwrap()
+            .predict(&f, &times)
+            .unwrap();
+        assert_eq!(none, plain);
+    }
+
+    #[test]
+    fn strength_distribution_gives_two_slopes_and_keeps_the_initial_rate() {
+        let (c, m) = base();
+        let f = feed(c.n_classes());
+        let s = StrengthDistribution::new(&m, 0.4, 6.0).unwrap();
+        let h = 1e-5;
+        let w = s.predict(&f, &[h, 0.25, 4.0, 8.0]).unwrap();
+        let initial_rate = -(w[0][0]).ln() / h;
+        assert!((initial_rate - m.selection_rates()[0]).abs() / initial_rate < 1e-3);
+        // Early on both populations break; once the weak one is gone the slope is the
+        // strong rate S/3 (f = 0.4, rho = 6: m_s = 1/(0.4*6 + 0.6)).
+        let slope =
+            |a: usize, b: usize, ta: f64, tb: f64| -(w[b][0].ln() - w[a][0].ln()) / (tb - ta);
+        let late = slope(2, 3, 4.0, 8.0);
+        assert!(
+            (late - m.selection_rates()[0] / 3.0).abs() < 0.01 * late,
+            "late slope {late}"
+        );
+        assert!(slope(0, 1, h, 0.25) > 2.0 * late, "the plot bends");
+        for v in &w {
+            assert!((v.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn chipping_makes_early_fines_and_keeps_b_a_distribution() {
+        let (c, m) = base();
+        let f = feed(c.n_classes());
+        let chips = Chipping::new(&m, &c, 0.05, 0.15).unwrap();
+        let w = chips.predict(&f, &[0.5]).unwrap();
+        let plain = m.solve(&f, &[0.5]).unwrap();
+        let pan = c.pan();
+        assert!(
+            w[0][pan] > 1.3 * plain[0][pan],
+            "chips reach the pan at once: {} vs {}",
+            w[0][pan],
+            plain[0][pan]
+        );
+        assert!((w[0].iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let zero = Chipping::new(&m, &c, 0.0, 0.15)
+            .unwrap()
+            .predict(&f, &[0.5])
+            .unwrap();
+        for (a, b) in zero[0].iter().zip(&plain[0]) {
+            assert!((a - b).abs() < 1e-13);
+        }
+        assert!(Chipping::new(&m, &c, 0.05, 0.16).is_err());
+    }
+}

@@ -1,0 +1,328 @@
+//! # Datasets with a hidden physical effect (for `grindkin diagnose` and its tests)
+//!
+//! Each generated dataset hides one effect of DOMAIN.md §6 (or none, the clean control) in
+//! realistic batch tests: four mono-sized feeds (-4.75+3.35, -2.36+1.70, -1.18+0.85 and
+//! -0.600+0.425 mm) ground for 0.5-30 min, sieved on a sqrt(2) series 3.35-0.075 mm with the
+//! default [`SievingNoise`] (2.5 % per screen, 0.2-1.5 % losses). Blend datasets hold two
+//! ores (two feeds each) and three blends (25/75, 50/50, 75/25).
+//!
+//! Parameters are drawn at random from realistic ranges (listed per effect below and
+//! written to `truth.toml`), so a detector is tested against many cases, not one:
+//!
+//! | effect | base model | effect parameters |
+//! |---|---|---|
+//! | `none` | power-law D5, normalisable D6 | - |
+//! | `fines_cushioning` | as none | `c` in [2, 6], fines = passing 0.075 mm |
+//! | `strength_distribution` | as none | weak share `f` in [0.25, 0.6], rate ratio in [4, 10] |
+//! | `non_normalizable_breakage` | as none | `delta` in [0.15, 0.35] |
+//! | `coarse_abnormal_breakage` | D5 with `mu` in [1.2, 2.5] mm, `Lambda` in [2, 4] | - |
+//! | `chipping` | as none | `k_c` in [0.03, 0.08] 1/min, chips below 0.150 mm |
+//! | `blend_interaction` | two ores, `a` 2x apart | energy split `theta` in [1.5, 3], `kappa` in [0.85, 0.95] |
+//!
+//! Base ranges: `a` in [0.3, 1.2] 1/min, `alpha` in [0.7, 1.3], `Phi` in [0.45, 0.75],
+//! `gamma` in [0.7, 1.2], `beta` in [3, 6].
+
+use super::{mono_size_feed, rng, sample_records, Rng, SievingNoise, SyntheticDataset};
+use crate::blend::{energy_split, Blend, BlendComponent};
+use crate::error::SolveError;
+use crate::pbm::effects::{
+    Chipping, FinesCushioning, FirstOrder, GrindingModel, StrengthDistribution,
+};
+use crate::pbm::model::OreModel;
+use crate::pbm::{
+    AustinBreakage, AustinSelection, BreakageFunction, SelectionFunction, SizeConvention,
+};
+use crate::sizes::{fmt_size, sqrt2_series, SizeClasses};
+use rand::RngExt;
+use std::fmt::Write as _;
+
+/// The effects a dataset can hide, with the identifiers of DOMAIN.md §6.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Effect {
+    /// No hidden effect: the simple model is right (clean control).
+    None,
+    /// Fines cushion the charge and slow all rates as grinding proceeds.
+    FinesCushioning,
+    /// Weak and strong particles in every class.
+    StrengthDistribution,
+    /// The progeny distribution depends on parent size (delta != 0).
+    NonNormalizableBreakage,
+    /// Coarse particles break slower than the power law (a rate maximum).
+    CoarseAbnormalBreakage,
+    /// Surface breakage making fines directly.
+    Chipping,
+    /// Blend components share energy unevenly.
+    BlendInteraction,
+}
+
+impl Effect {
+    /// Every effect, the clean control first.
+    pub const ALL: [Effect; 7] = [
+        Effect::None,
+        Effect::FinesCushioning,
+        Effect::StrengthDistribution,
+        Effect::NonNormalizableBreakage,
+        Effect::CoarseAbnormalBreakage,
+        Effect::Chipping,
+        Effect::BlendInteraction,
+    ];
+
+    /// The identifier of DOMAIN.md §6 (`none` for the control).
+    pub fn identifier(self) -> &'static str {
+        match self {
+            Effect::None => "none",
+            Effect::FinesCushioning => "fines_cushioning",
+            Effect::StrengthDistribution => "strength_distribution",
+            Effect::NonNormalizableBreakage => "non_normalizable_breakage",
+            Effect::CoarseAbnormalBreakage => "coarse_abnormal_breakage",
+            Effect::Chipping => "chipping",
+            Effect::BlendInteraction => "blend_interaction",
+        }
+    }
+
+    /// The effect with identifier `id`.
+    pub fn from_identifier(id: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|e| e.identifier() == id)
+    }
+}
+
+/// Sieves of the hidden-effect datasets [mm]: sqrt(2) series 3.35-0.075 (15 classes with
+/// the pan), top size 4.75 mm.
+pub fn hidden_classes() -> SizeClasses {
+    SizeClasses::with_top(sqrt2_series(3.35, 0.075), 4.75).expect("valid series")
+}
+
+/// Grinding times of the hidden-effect datasets [min].
+pub const HIDDEN_TIMES_MIN: [f64; 8] = [0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 30.0];
+
+/// Feed classes: -4.75+3.35, -2.36+1.70, -1.18+0.85, -0.600+0.425 mm.
+const FEED_CLASSES: [usize; 4] = [0, 2, 4, 6];
+
+fn uniform(r: &mut Rng, lo: f64, hi: f64) -> f64 {
+    r.random_range(lo..hi)
+}
+
+fn random_ore(r: &mut Rng, coarse: bool) -> (AustinSelection, AustinBreakage) {
+    let a = uniform(r, 0.3, 1.2);
+    let alpha = uniform(r, 0.7, 1.3);
+    let selection = if coarse {
+        AustinSelection::with_maximum(a, alpha, uniform(r, 1.2, 2.5), uniform(r, 2.0, 4.0))
+    } else {
+        AustinSelection::power_law(a, alpha)
+    };
+    let breakage = AustinBreakage::normalisable(
+        uniform(r, 0.45, 0.75),
+        uniform(r, 0.7, 1.2),
+        uniform(r, 3.0, 6.0),
+    );
+    (selection, breakage)
+}
+
+fn ore_model(
+    classes: &SizeClasses,
+    selection: AustinSelection,
+    breakage: AustinBreakage,
+) -> OreModel {
+    OreModel {
+        classes: classes.clone(),
+        selection: SelectionFunction::Austin {
+            params: selection,
+            convention: SizeConvention::UpperSize,
+        },
+        breakage: BreakageFunction::Austin(breakage),
+    }
+}
+
+fn describe_ore(out: &mut String, table: &str, s: &AustinSelection, b: &AustinBreakage) {
+    let _ = writeln!(
+        out,
+        "[{table}]\na = {:.6}\nalpha = {:.6}",
+        s.a_per_min, s.alpha
+    );
+    if let Some(c) = s.coarse {
+        let _ = writeln!(out, "mu = {:.6}\nlambda = {:.6}", c.mu_mm, c.lambda);
+    }
+    let _ = writeln!(
+        out,
+        "phi = {:.6}\ngamma = {:.6}\nbeta = {:.6}\ndelta = {:.6}\n",
+        b.phi, b.gamma, b.beta, b.delta
+    );
+}
+
+/// A dataset hiding `effect`, drawn with `seed`.
+pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDataset, SolveError> {
+    let classes = hidden_classes();
+    let mut r = rng(seed);
+    let noise = SievingNoise::default();
+    let mut times = vec![0.0];
+    times.extend_from_slice(&HIDDEN_TIMES_MIN);
+    let name = format!("hidden-{}-{seed}", effect.identifier());
+    let mut toml = format!("name = \"{name}\"\nsource = \"synthetic\"\n");
+    let _ = writeln!(
+        toml,
+        "citation = \"grindkin synth hidden --effect {} --seed {seed}: synthetic data hiding the effect '{}'\"\n",
+        effect.identifier(),
+        effect.identifier()
+    );
+    let mut truth = format!(
+        "# Generated by: grindkin synth hidden --effect {} --seed {seed}\neffect = \"{}\"\nseed = {seed}\n\n",
+        effect.identifier(),
+        effect.identifier()
+    );
+    let mut records = Vec::new();
+    let add_test = |toml: &mut String, id: &str, class: usize, composition: &str| {
+        let _ = write!(
+            toml,
+            "[[test]]\nid = \"{id}\"\nfeed_top_mm = {}\nfeed_bottom_mm = {}\ncomposition = {{ {composition} }}\n\n",
+            fmt_size(classes.upper_size_mm(class)),
+            fmt_size(classes.lower_size_mm(class))
+        );
+    };
+
+    if effect == Effect::BlendInteraction {
+        let (sel_a, br_a) = random_ore(&mut r, false);
+        let (mut sel_b, br_b) = random_ore(&mut r, false);
+        sel_b.a_per_min = sel_a.a_per_min * uniform(&mut r, 0.4, 0.6);
+        let theta = uniform(&mut r, 1.5, 3.0);
+        let kappa = uniform(&mut r, 0.85, 0.95);
+        describe_ore(&mut truth, "ore.soft", &sel_a, &br_a);
+        describe_ore(&mut truth, "ore.hard", &sel_b, &br_b);
+        let _ = writeln!(
+            truth,
+            "[interaction]\ntheta = {theta:.6}\nkappa = {kappa:.6}\n"
+        );
+        let ores = [("soft", sel_a, br_a), ("hard", sel_b, br_b)];
+        for (name, s, b) in &ores {
+            let model = ore_model(&classes, *s, *b).batch()?;
+            for &class in &FEED_CLASSES[1..3] {
+                let id = format!("{name}-{}", fmt_size(classes.lower_size_mm(class)));
+                let w = model.solve(&mono_size_feed(&classes, class, 0.97), &times)?;
+                records.extend(sample_records(
+                    &id, &classes, &times, &w, None, &noise, &mut r,
+                ));
+                add_test(&mut toml, &id, class, &format!("{name} = 1.0"));
+            }
+        }
+        let components: Vec<BlendComponent> = ores
+            .iter()
+            .map(|(n, s, b)| BlendComponent {
+                name: n.to_string(),
+                model: ore_model(&classes, *s, *b),
+            })
+            .collect();
+        for share in [0.25, 0.5, 0.75] {
+            let blend = Blend::new(components.clone(), vec![share, 1.0 - share])?;
+            let class = FEED_CLASSES[1];
+            let g = blend.grindability(class)?;
+            let factors: Vec<f64> = energy_split(&g, &blend.shares, theta)
+                .into_iter()
+                .map(|e| e * kappa)
+                .collect();
+            let feed = mono_size_feed(&classes, class, 0.97);
+            let p = blend.predict_with_factors(&factors, &[feed.clone(), feed], &times)?;
+            let id = format!("blend-{:.0}", 100.0 * share);
+            records.extend(sample_records(
+                &id, &classes, &times, &p.total, None, &noise, &mut r,
+            ));
+            add_test(
+                &mut toml,
+                &id,
+                class,
+                &format!("soft = {share}, hard = {}", 1.0 - share),
+            );
+        }
+        return Ok(SyntheticDataset {
+            dataset_toml: toml,
+            records,
+            truth_toml: truth,
+            readme: readme(effect, seed),
+        });
+    }
+
+    let (selection, mut breakage) = random_ore(&mut r, effect == Effect::CoarseAbnormalBreakage);
+    if effect == Effect::NonNormalizableBreakage {
+        // Keep Phi_j <= 1 down to the finest parent class.
+        let delta = uniform(&mut r, 0.15, 0.35);
+        let s = classes.sieves_mm();
+        let worst = (s[s.len() - 1] / s[0]).powf(-delta);
+        breakage.delta = delta;
+        breakage.phi = breakage.phi.min(0.98 / worst);
+    }
+    describe_ore(&mut truth, "ore", &selection, &breakage);
+    let base = ore_model(&classes, selection, breakage).batch()?;
+    let model: Box<dyn GrindingModel> = match effect {
+        Effect::FinesCushioning => {
+            let c = uniform(&mut r, 2.0, 6.0);
+            let _ = writeln!(
+                truth,
+                "[effect]\nstrength = {c:.6}\nfines_size_mm = 0.075\n"
+            );
+            Box::new(FinesCushioning::new(base, &classes, c, 0.075)?)
+        }
+        Effect::StrengthDistribution => {
+            let f = uniform(&mut r, 0.25, 0.6);
+            let rho = uniform(&mut r, 4.0, 10.0);
+            let _ = writeln!(
+                truth,
+                "[effect]\nweak_fraction = {f:.6}\nrate_ratio = {rho:.6}\n"
+            );
+            Box::new(StrengthDistribution::new(&base, f, rho)?)
+        }
+        Effect::Chipping => {
+            let k = uniform(&mut r, 0.03, 0.08);
+            let _ = writeln!(
+                truth,
+                "[effect]\nchip_rate_per_min = {k:.6}\nchip_size_mm = 0.150\n"
+            );
+            Box::new(Chipping::new(&base, &classes, k, 0.150)?)
+        }
+        _ => Box::new(FirstOrder(base)),
+    };
+    for (k, &class) in FEED_CLASSES.iter().enumerate() {
+        let id = format!("F{}", k + 1);
+        let w = model.predict(&mono_size_feed(&classes, class, 0.97), &times)?;
+        records.extend(sample_records(
+            &id, &classes, &times, &w, None, &noise, &mut r,
+        ));
+        add_test(&mut toml, &id, class, "ore = 1.0");
+    }
+    Ok(SyntheticDataset {
+        dataset_toml: toml,
+        records,
+        truth_toml: truth,
+        readme: readme(effect, seed),
+    })
+}
+
+fn readme(effect: Effect, seed: u64) -> String {
+    format!(
+        "# Synthetic dataset hiding `{}` (seed {seed})\n\n\
+         **Synthetic data**, generated by `grindkin synth hidden --effect {} --seed {seed}` \
+         (grindkin's `synth::hidden` module, Xoshiro256++ seed {seed}). The generating \
+         parameters are in `truth.toml`. Sieving noise: 500 g samples, 2.5 % per screen, \
+         0.02 g weighing error, 0.2-1.5 % sample losses.\n",
+        effect.identifier(),
+        effect.identifier()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::dataset::parse_dataset_spec;
+    use crate::io::sieves::{parse_sieves, to_csv};
+    use std::path::Path;
+
+    #[test]
+    fn every_effect_makes_a_readable_reproducible_dataset() {
+        for effect in Effect::ALL {
+            let d = hidden_effect_dataset(effect, 3).unwrap();
+            assert_eq!(d, hidden_effect_dataset(effect, 3).unwrap());
+            let spec = parse_dataset_spec(Path::new("dataset.toml"), &d.dataset_toml).unwrap();
+            let sieves = parse_sieves(Path::new("sieves.csv"), &to_csv(&d.records)).unwrap();
+            assert_eq!(spec.tests.len(), sieves.tests.len());
+            assert!(d.truth_toml.contains(effect.identifier()));
+            assert_eq!(Effect::from_identifier(effect.identifier()), Some(effect));
+        }
+    }
+}
