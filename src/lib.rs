@@ -15,10 +15,13 @@
 //! - [`synth`]: realistic sieve data from known models (tests, reconstructed data sets).
 //! - [`fit`]: estimating S_i and B_ij from sieve data (one-size-fraction method, BII,
 //!   Moly-Cop-style back-calculation of D5/D6 through D1 and D8, uncertainty).
+//! - [`blend`]: multi-component grinding of ore blends (additive, energy-split and
+//!   excess-efficiency interaction models).
 //! - [`dem`]: the soft-sphere DEM of the mill charge (geometry, contact, neighbour search,
 //!   integration, measurement).
 #![warn(missing_docs)]
 
+pub mod blend;
 pub mod dem;
 pub mod error;
 pub mod fit;

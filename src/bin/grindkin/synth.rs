@@ -1,0 +1,75 @@
+//! `grindkin synth`: regenerate the bundled reconstructed datasets.
+
+use crate::common::overwrite;
+use anyhow::{anyhow, Context, Result};
+use clap::{Args, ValueEnum};
+use grindkin::synth::hidden::{hidden_effect_dataset, Effect};
+use grindkin::synth::recipes;
+use std::path::PathBuf;
+
+/// Which dataset to generate.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Recipe {
+    /// The thesis's five mono-sized malachite feeds (ore-data/malachite).
+    Malachite,
+    /// Gold ores S, L, N and blends A-D (ore-data/gold-blends).
+    GoldBlends,
+    /// A synthetic dataset hiding one physical effect (--effect), for `grindkin diagnose`.
+    Hidden,
+}
+
+/// Arguments of `grindkin synth`.
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    /// The dataset to generate.
+    recipe: Recipe,
+    /// Output dataset folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Random seed (defaults to the seed of the bundled data).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// For `hidden`: the effect to hide (none, fines_cushioning, strength_distribution,
+    /// non_normalizable_breakage, coarse_abnormal_breakage, chipping, blend_interaction).
+    #[arg(long)]
+    effect: Option<String>,
+    /// Replace an existing folder's files.
+    #[arg(long)]
+    force: bool,
+}
+
+pub fn run(args: SynthArgs) -> Result<()> {
+    let (data, seed) = match args.recipe {
+        Recipe::Malachite => {
+            let seed = args.seed.unwrap_or(recipes::MALACHITE_SEED);
+            (recipes::malachite(seed)?, seed)
+        }
+        Recipe::GoldBlends => {
+            let seed = args.seed.unwrap_or(recipes::GOLD_BLENDS_SEED);
+            (recipes::gold_blends(seed)?, seed)
+        }
+        Recipe::Hidden => {
+            let id = args
+                .effect
+                .as_deref()
+                .ok_or_else(|| anyhow!("synth hidden needs --effect <identifier>"))?;
+            let effect = Effect::from_identifier(id).ok_or_else(|| {
+                let all: Vec<&str> = Effect::ALL.iter().map(|e| e.identifier()).collect();
+                anyhow!(
+                    "--effect {id}: unknown effect; use one of {}",
+                    all.join(", ")
+                )
+            })?;
+            let seed = args.seed.unwrap_or(1);
+            (hidden_effect_dataset(effect, seed)?, seed)
+        }
+    };
+    data.write(&args.out, overwrite(args.force))
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!(
+        "wrote {} ({} sieve rows, seed {seed}): dataset.toml, sieves.csv, truth.toml, README.md",
+        args.out.display(),
+        data.records.len()
+    );
+    Ok(())
+}
