@@ -136,8 +136,8 @@ pub struct LmSettings {
 impl Default for LmSettings {
     fn default() -> Self {
         Self {
-            ftol: 1e-10,
-            xtol: 1e-10,
+            ftol: 1e-8,
+            xtol: 1e-8,
             gtol: 1e-10,
             patience: 200,
             fd_step: 1e-7,

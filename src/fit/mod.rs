@@ -32,6 +32,7 @@ pub mod model;
 pub mod objective;
 pub mod one_size;
 pub mod params;
+pub mod report;
 pub mod synthetic;
 pub mod uncertainty;
 pub mod workflow;

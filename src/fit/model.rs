@@ -19,8 +19,8 @@ use crate::error::{ModelError, SolveError};
 use crate::fit::data::FitData;
 use crate::fit::params::{Parameter, Transform};
 use crate::fit::uncertainty::{Flag, FlagKind};
-use crate::pbm::batch::{BatchGrinding, ExactMethod, ReidSolution};
-use crate::pbm::breakage::{AustinBreakage, BreakageFunction};
+use crate::pbm::batch::{BatchGrinding, BatchWorkspace, ExactMethod, ReidSolution};
+use crate::pbm::breakage::{AustinBreakage, BreakageFunction, BreakageMatrix};
 use crate::pbm::model::OreModel;
 use crate::pbm::selection::{AustinSelection, SelectionFunction, SizeConvention};
 use crate::sizes::SizeClasses;
@@ -61,6 +61,12 @@ impl Predictions {
     pub fn fractions_mut(&mut self, test: usize, time: usize) -> &mut [f64] {
         let n = self.n_classes[test];
         &mut self.per_test[test][time * n..(time + 1) * n]
+    }
+
+    /// All predictions of test `test`, time after time (`n_times x n_classes`, row-major):
+    /// the layout of [`crate::pbm::BatchGrinding::solve_into`].
+    pub fn test_mut(&mut self, test: usize) -> &mut [f64] {
+        &mut self.per_test[test]
     }
 
     /// Whether every prediction is a finite number.
@@ -119,9 +125,13 @@ pub enum SelectionForm {
 ///
 /// Parameters, in order: `a` [1/min], `alpha` [-], then for [`SelectionForm::Full`] `mu`
 /// [mm] and `lambda` [-], then `phi` [-], `gamma` [-], `beta` [-], `delta` [-] (`delta`
-/// fixed at 0 unless `fit_delta`). Bounds: `a, alpha, lambda, gamma, beta > 0` (log),
-/// `0 < phi < 1` (logistic), `mu` inside a decade of the sieve range (log-logistic),
-/// `|delta| < 1`.
+/// fixed at 0 unless `fit_delta`). Bounds, enforced by the transforms: `a > 0` (log);
+/// `0.001 < alpha < 30`, `0.01 < lambda < 60`, `0.01 < gamma < 20`, `0.05 < beta < 40`
+/// (log-logistic: positive, and wide enough that only a degenerate fit reaches them,
+/// which is then flagged); `0 < phi < 1` (logistic); `mu` within a decade beyond the sieve
+/// range (log-logistic); `|delta| < 1`. D6's branches are labelled by `gamma < beta` (the
+/// fine branch has the smaller exponent); a point with `gamma >= beta` is refused, which
+/// keeps the fit from swapping the branches.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AustinModel {
     /// D5 form.
@@ -142,10 +152,83 @@ impl Default for AustinModel {
     }
 }
 
-/// Per class set: the test indices, a Reid workspace.
+/// Largest cancellation amplification of Reid's coefficients (D3) accepted while fitting.
+/// Reid's round-off is about `amplification x 1e-16` of the feed mass, so 1e6 keeps it
+/// below 1e-10, a million times below the precision of a sieve analysis and far below
+/// what the finite-difference Jacobian resolves. The prediction path of
+/// [`crate::pbm::BatchGrinding::solve`] is stricter (1e3) because its outputs are final;
+/// here a peaked D5 curve routinely gives two classes on either side of the maximum
+/// nearly equal rates (amplification 1e3-1e5), and the matrix exponential would make
+/// every evaluation ~15 times slower for no visible gain.
+pub const FIT_REID_MAX_AMPLIFICATION: f64 = 1e6;
+
+/// Per class set: the indices of its tests and solver workspaces.
 #[derive(Debug, Clone)]
 pub struct AustinWorkspace {
-    sets: Vec<(Vec<usize>, ReidSolution)>,
+    sets: Vec<ClassSetWorkspace>,
+}
+
+#[derive(Debug, Clone)]
+struct ClassSetWorkspace {
+    tests: Vec<usize>,
+    reid: ReidSolution,
+    batch: BatchWorkspace,
+    geometry: Geometry,
+    rates: Vec<f64>,
+    cumulative: Vec<f64>,
+    pow_gamma: Vec<f64>,
+    pow_beta: Vec<f64>,
+    exponentials: Vec<f64>,
+}
+
+/// Logarithms of the sizes D5 and D6 need on one class set, computed once per fit so an
+/// evaluation costs exponentials instead of powers.
+#[derive(Debug, Clone)]
+struct Geometry {
+    n: usize,
+    /// `ln x_k` of the representative size of every class but the pan (D5).
+    ln_size: Vec<f64>,
+    /// Distinct values of `ln(s_{i-1} / s_j)` over all pairs `i > j` (D6).
+    ln_ratio: Vec<f64>,
+    /// For pair `(i, j)`, row-major, the index into `ln_ratio` (`usize::MAX` if `i <= j`).
+    ratio_index: Vec<usize>,
+    /// `ln(s_j / s_ref)` of every parent class (for `Phi_j`).
+    ln_parent: Vec<f64>,
+}
+
+impl Geometry {
+    fn new(classes: &SizeClasses, reference: &SizeClasses, convention: SizeConvention) -> Self {
+        let n = classes.n_classes();
+        let s = classes.sieves_mm();
+        let ln_size = (0..n - 1)
+            .map(|k| convention.size_mm(classes, k).ln())
+            .collect();
+        let mut ln_ratio: Vec<f64> = Vec::new();
+        let mut ratio_index = vec![usize::MAX; n * n];
+        for j in 0..n - 1 {
+            for i in j + 1..n {
+                let v = (classes.upper_size_mm(i) / s[j]).ln();
+                let k = match ln_ratio.iter().position(|&u| (u - v).abs() <= 1e-13) {
+                    Some(k) => k,
+                    None => {
+                        ln_ratio.push(if i == j + 1 { 0.0 } else { v });
+                        ln_ratio.len() - 1
+                    }
+                };
+                ratio_index[i * n + j] = k;
+            }
+        }
+        let ln_parent = (0..n - 1)
+            .map(|j| (s[j] / reference.sieves_mm()[0]).ln())
+            .collect();
+        Self {
+            n,
+            ln_size,
+            ln_ratio,
+            ratio_index,
+            ln_parent,
+        }
+    }
 }
 
 impl AustinModel {
@@ -209,6 +292,7 @@ impl AustinModel {
     ) -> Result<BatchGrinding, ModelError> {
         let rates = self.rates(values, classes)?;
         let mut b = self.breakage_params(values);
+        check_branch_order(&b)?;
         if b.delta != 0.0 {
             // Phi (s_j / s_ref)^-delta = [Phi (s_1 / s_ref)^-delta] (s_j / s_1)^-delta.
             b.phi *= (classes.sieves_mm()[0] / reference.sieves_mm()[0]).powf(-b.delta);
@@ -216,9 +300,78 @@ impl AustinModel {
         BatchGrinding::new(rates, b.matrix(classes)?)
     }
 
+    /// [`Self::batch`] through the cached logarithms of `set` (same result, exponentials
+    /// instead of powers, one per distinct size ratio).
+    fn fast_batch(
+        &self,
+        sel: &AustinSelection,
+        brk: &AustinBreakage,
+        classes: &SizeClasses,
+        set: &mut ClassSetWorkspace,
+    ) -> Result<BatchGrinding, ModelError> {
+        let g = &set.geometry;
+        let n = g.n;
+        let ln_a = sel.a_per_min.ln();
+        for (r, &lx) in set.rates.iter_mut().zip(&g.ln_size) {
+            let normal = (ln_a + sel.alpha * lx).exp();
+            *r = match sel.coarse {
+                None => normal,
+                Some(c) => normal / (1.0 + (c.lambda * (lx - c.mu_mm.ln())).exp()),
+            };
+        }
+        set.rates[n - 1] = 0.0;
+        for ((pg, pb), &u) in set
+            .pow_gamma
+            .iter_mut()
+            .zip(set.pow_beta.iter_mut())
+            .zip(&g.ln_ratio)
+        {
+            *pg = (brk.gamma * u).exp();
+            *pb = (brk.beta * u).exp();
+        }
+        for j in 0..n - 1 {
+            let phi_j = if brk.delta == 0.0 {
+                brk.phi
+            } else {
+                brk.phi * (-brk.delta * g.ln_parent[j]).exp()
+            };
+            if !(0.0..=1.0).contains(&phi_j) {
+                return Err(ModelError::Breakage(format!(
+                    "Phi_j = {phi_j:.4} for parent class {} ({}) is outside [0, 1] (phi = {}, \
+                     delta = {})",
+                    j + 1,
+                    classes.label(j),
+                    brk.phi,
+                    brk.delta
+                )));
+            }
+            for i in j + 1..n {
+                let k = g.ratio_index[i * n + j];
+                set.cumulative[i * n + j] =
+                    phi_j * set.pow_gamma[k] + (1.0 - phi_j) * set.pow_beta[k];
+            }
+        }
+        let matrix = BreakageMatrix::from_cumulative(n, set.cumulative.clone())?;
+        BatchGrinding::new(set.rates.clone(), matrix)
+    }
+
     /// The size [mm] representing class `k` in D5 under this model's convention.
     pub fn class_size_mm(&self, classes: &SizeClasses, k: usize) -> f64 {
         self.convention.size_mm(classes, k)
+    }
+}
+
+/// Refuses D6 parameters whose branches are swapped (`gamma >= beta`): D6 labels the fine
+/// branch gamma, and `(phi, gamma, beta)` and `(1 - phi, beta, gamma)` would otherwise
+/// describe the same curve (exactly so when `delta = 0`).
+pub fn check_branch_order(b: &AustinBreakage) -> Result<(), ModelError> {
+    if b.gamma < b.beta {
+        Ok(())
+    } else {
+        Err(ModelError::Breakage(format!(
+            "gamma = {} must be below beta = {} (gamma is the fine branch of D6)",
+            b.gamma, b.beta
+        )))
     }
 }
 
@@ -258,7 +411,7 @@ impl ForwardModel for AustinModel {
                 "alpha",
                 "-",
                 "size exponent of the selection function in the normal region (D5)",
-                Transform::Log,
+                Transform::LogLogistic { lo: 1e-3, hi: 30.0 },
                 1.0,
                 (0.5, 1.6),
             ),
@@ -279,7 +432,7 @@ impl ForwardModel for AustinModel {
                 "lambda",
                 "-",
                 "how fast rates fall above the D5 maximum (D5 Lambda)",
-                Transform::Log,
+                Transform::LogLogistic { lo: 1e-2, hi: 60.0 },
                 3.0,
                 (1.5, 5.0),
             ));
@@ -296,7 +449,7 @@ impl ForwardModel for AustinModel {
             "gamma",
             "-",
             "exponent of the fine branch of D6",
-            Transform::Log,
+            Transform::LogLogistic { lo: 1e-2, hi: 20.0 },
             0.9,
             (0.5, 1.5),
         ));
@@ -304,7 +457,7 @@ impl ForwardModel for AustinModel {
             "beta",
             "-",
             "exponent of the coarse branch of D6",
-            Transform::Log,
+            Transform::LogLogistic { lo: 5e-2, hi: 40.0 },
             4.0,
             (2.5, 7.0),
         ));
@@ -334,7 +487,20 @@ impl ForwardModel for AustinModel {
                     let tests = (0..data.tests.len())
                         .filter(|&k| data.tests[k].class_set == c)
                         .collect();
-                    (tests, ReidSolution::zeros(classes.n_classes()))
+                    let n = classes.n_classes();
+                    let geometry = Geometry::new(classes, &data.reference, self.convention);
+                    let unique = geometry.ln_ratio.len();
+                    ClassSetWorkspace {
+                        tests,
+                        reid: ReidSolution::zeros(n),
+                        batch: BatchWorkspace::new(n),
+                        geometry,
+                        rates: vec![0.0; n],
+                        cumulative: vec![0.0; n * n],
+                        pow_gamma: vec![0.0; unique],
+                        pow_beta: vec![0.0; unique],
+                        exponentials: Vec::new(),
+                    }
                 })
                 .collect(),
         }
@@ -347,21 +513,39 @@ impl ForwardModel for AustinModel {
         workspace: &mut AustinWorkspace,
         out: &mut Predictions,
     ) -> Result<(), SolveError> {
-        for (classes, (tests, reid)) in data.class_sets.iter().zip(workspace.sets.iter_mut()) {
-            let batch = self.batch(values, classes, &data.reference)?;
-            for &k in tests.iter() {
+        let sel = self.selection_params(values);
+        sel.validate()?;
+        let brk = self.breakage_params(values);
+        brk.validate()?;
+        check_branch_order(&brk)?;
+        for (classes, set) in data.class_sets.iter().zip(workspace.sets.iter_mut()) {
+            let batch = self.fast_batch(&sel, &brk, classes, set)?;
+            let n = classes.n_classes();
+            // exp(-S_j t) is the same for every test of the set ground for the same times.
+            let mut cached_times: Option<&[f64]> = None;
+            for &k in set.tests.iter() {
                 let t = &data.tests[k];
+                let out_k = out.test_mut(k);
                 if batch.method() == ExactMethod::Reid {
-                    batch.reid_into(&t.feed, reid);
-                    for (l, &time) in t.times_min.iter().enumerate() {
-                        reid.evaluate(time, out.fractions_mut(k, l));
-                    }
-                } else {
-                    let w = batch.solve(&t.feed, &t.times_min)?;
-                    for (l, w) in w.iter().enumerate() {
-                        out.fractions_mut(k, l).copy_from_slice(w);
+                    batch.reid_into(&t.feed, &mut set.reid);
+                    if set.reid.amplification() <= FIT_REID_MAX_AMPLIFICATION {
+                        if cached_times != Some(t.times_min.as_slice()) {
+                            set.exponentials.clear();
+                            for &time in &t.times_min {
+                                set.exponentials
+                                    .extend(set.rates.iter().map(|s| (-s * time).exp()));
+                            }
+                            cached_times = Some(t.times_min.as_slice());
+                        }
+                        for (e, w) in set.exponentials.chunks(n).zip(out_k.chunks_mut(n)) {
+                            for (i, wi) in w.iter_mut().enumerate() {
+                                *wi = (0..=i).map(|j| set.reid.coefficient(i, j) * e[j]).sum();
+                            }
+                        }
+                        continue;
                     }
                 }
+                batch.solve_into(&t.feed, &t.times_min, &mut set.batch, out_k)?;
             }
         }
         Ok(())
@@ -398,5 +582,130 @@ impl ForwardModel for AustinModel {
             }
         }
         flags
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::data::{FitData, FitTest, ScreenWeights};
+    use crate::synth::mono_size_feed;
+
+    /// Two tests on different sieve stacks: the cached-logarithm path must equal the
+    /// plain D5/D6 + `BatchGrinding::solve` path, with `Phi_j` referred to the common top
+    /// sieve.
+    fn data() -> FitData {
+        let a = SizeClasses::new(crate::sizes::sqrt2_series(3.35, 0.106)).unwrap();
+        let b = SizeClasses::new(crate::sizes::sqrt2_series(2.36, 0.075)).unwrap();
+        let test = |id: &str, set: usize, c: &SizeClasses, j: usize| FitTest {
+            id: id.into(),
+            class_set: set,
+            feed: mono_size_feed(c, j, 0.96),
+            feed_class: Some(j),
+            times_min: vec![0.5, 2.0, 8.0],
+            observed: vec![vec![0.0; c.n_classes()]; 3],
+            weights: ScreenWeights::default().resolve(c),
+            first_class: j,
+            closure: vec![1.0; 3],
+        };
+        let tests = vec![
+            test("A", 0, &a, 0),
+            test("B", 1, &b, 1),
+            test("C", 0, &a, 2),
+        ];
+        FitData::new("two stacks", vec![a, b], tests).unwrap()
+    }
+
+    #[test]
+    fn fast_predictions_equal_the_reference_solver() {
+        let data = data();
+        assert_eq!(data.reference.sieves_mm()[0], 3.35);
+        assert_eq!(data.reference.n_sieves(), 12);
+        for (model, values) in [
+            (
+                AustinModel::default(),
+                vec![0.9, 1.2, 2.0, 2.8, 0.7, 0.8, 4.0, 0.0],
+            ),
+            (
+                AustinModel {
+                    fit_delta: true,
+                    convention: SizeConvention::GeometricMean,
+                    ..AustinModel::default()
+                },
+                vec![1.3, 0.8, 4.0, 3.5, 0.5, 1.1, 5.5, 0.08],
+            ),
+            (
+                AustinModel {
+                    selection: SelectionForm::PowerLaw,
+                    ..AustinModel::default()
+                },
+                vec![0.6, 1.0, 0.6, 0.9, 3.0, 0.0],
+            ),
+        ] {
+            let mut ws = model.workspace(&data);
+            let mut out = Predictions::for_data(&data);
+            model.predict(&values, &data, &mut ws, &mut out).unwrap();
+            for (k, t) in data.tests.iter().enumerate() {
+                let c = data.classes(k);
+                let reference = model
+                    .batch(&values, c, &data.reference)
+                    .unwrap()
+                    .solve(&t.feed, &t.times_min)
+                    .unwrap();
+                for (l, w) in reference.iter().enumerate() {
+                    let p = out.fractions(k, l);
+                    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+                    for (x, y) in p.iter().zip(w) {
+                        assert!((x - y).abs() < 1e-12, "{}: {x} vs {y}", model.describe());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_parameters_are_errors_not_nan() {
+        let data = data();
+        let model = AustinModel {
+            fit_delta: true,
+            ..AustinModel::default()
+        };
+        let mut ws = model.workspace(&data);
+        let mut out = Predictions::for_data(&data);
+        // Phi_j above 1 for the finest parents.
+        let e = model
+            .predict(
+                &[0.9, 1.2, 2.0, 2.8, 0.95, 0.8, 4.0, 0.5],
+                &data,
+                &mut ws,
+                &mut out,
+            )
+            .unwrap_err();
+        assert!(e.to_string().contains("Phi_j"), "{e}");
+        // Swapped branches.
+        let e = model
+            .predict(
+                &[0.9, 1.2, 2.0, 2.8, 0.5, 4.0, 0.8, 0.0],
+                &data,
+                &mut ws,
+                &mut out,
+            )
+            .unwrap_err();
+        assert!(e.to_string().contains("gamma"), "{e}");
+    }
+
+    #[test]
+    fn the_missing_maximum_is_flagged() {
+        let data = data();
+        let model = AustinModel::default();
+        // Peak far above the coarsest class (3.35 * sqrt 2 upper size).
+        let flags = model.identifiability(&[0.9, 1.2, 40.0, 2.8, 0.7, 0.8, 4.0, 0.0], &data);
+        assert!(
+            flags.iter().any(|f| f.kind == FlagKind::NoRateMaximum),
+            "{flags:?}"
+        );
+        // Peak inside the data.
+        let flags = model.identifiability(&[0.9, 1.0, 1.5, 3.0, 0.7, 0.8, 4.0, 0.0], &data);
+        assert!(flags.is_empty(), "{flags:?}");
     }
 }

@@ -597,6 +597,7 @@ impl LeastSquares for BreakageRegression {
     fn residuals(&self, v: &[f64], _: &mut (), out: &mut [f64]) -> Result<(), String> {
         let b = Self::breakage(v);
         b.validate().map_err(|e| e.to_string())?;
+        crate::fit::model::check_branch_order(&b).map_err(|e| e.to_string())?;
         for (o, p) in out.iter_mut().zip(&self.points) {
             let phi_j = b.phi_for(p.parent_sieve_mm, self.reference_sieve_mm);
             if !(0.0..=1.0).contains(&phi_j) {

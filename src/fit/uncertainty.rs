@@ -35,6 +35,11 @@ pub const CONDITION_FLAG: f64 = 1e3;
 /// Relative standard error above which a parameter is flagged as poorly determined.
 pub const RELATIVE_SE_FLAG: f64 = 0.5;
 
+/// Standard error in internal coordinates beyond which a parameter counts as not
+/// determined (for a log-transformed quantity, a factor e^10 either way): no standard
+/// error or interval is reported, and the parameter is flagged.
+pub const UNDETERMINED_SE: f64 = 10.0;
+
 /// Relative step of the central-difference Jacobian in internal coordinates.
 pub const JACOBIAN_STEP: f64 = 1e-5;
 
@@ -195,7 +200,9 @@ pub fn analyse<P: LeastSquares>(
 
     // Column scaling: a zero column is a parameter without effect.
     let norms: Vec<f64> = (0..p).map(|k| jac.column(k).norm()).collect();
-    let dead: Vec<usize> = (0..p).filter(|&k| norms[k].is_nan() || norms[k] <= 0.0).collect();
+    let dead: Vec<usize> = (0..p)
+        .filter(|&k| norms[k].is_nan() || norms[k] <= 0.0)
+        .collect();
     if !dead.is_empty() {
         flags.push(Flag {
             parameters: names(&dead),
@@ -303,6 +310,9 @@ pub fn analyse<P: LeastSquares>(
                 continue;
             }
             let se_theta = var.sqrt();
+            if se_theta > UNDETERMINED_SE {
+                continue;
+            }
             let tr = params[k].transform;
             let th = fit.theta[ka];
             stderr[k] = Some(tr.derivative(th).abs() * se_theta);

@@ -119,6 +119,9 @@ pub struct TestSummary {
     pub s_first_order_stderr: Option<f64>,
     /// RMSE of cumulative % passing of the fitted model on this test [%].
     pub rmse_pct: Option<f64>,
+    /// D6 fitted to this test's BII estimates alone, `[phi, gamma, beta]` (normalisable):
+    /// the per-feed-class breakage parameters the thesis tabulates.
+    pub bii_phi_gamma_beta: Option<[f64; 3]>,
 }
 
 /// Summary of a multi-start run.
@@ -280,15 +283,38 @@ fn test_summaries(
         .enumerate()
         .map(|(k, t)| {
             let fo = analysis.and_then(|a| a.first_order.iter().find(|f| f.test == t.id));
+            let bii = analysis.and_then(|a| a.bii.iter().find(|b| b.test == t.id));
             TestSummary {
                 id: t.id.clone(),
                 feed_class: t.feed_class.map(|j| data.classes(k).label(j)),
                 s_first_order: fo.map(|f| f.rate_per_min),
                 s_first_order_stderr: fo.and_then(|f| f.rate_stderr),
                 rmse_pct: per_test_rmse[k],
+                bii_phi_gamma_beta: bii.and_then(|b| per_test_breakage(data, b)),
             }
         })
         .collect()
+}
+
+/// Normalisable D6 fitted to one test's BII estimates (needs 4 or more of them).
+fn per_test_breakage(data: &FitData, bii: &one_size::BiiEstimate) -> Option<[f64; 3]> {
+    let problem = BreakageRegression::from_estimates([bii], &data.reference);
+    if problem.points.len() < 4 {
+        return None;
+    }
+    let model = AustinModel {
+        selection: SelectionForm::PowerLaw,
+        ..AustinModel::default()
+    };
+    let layout = ParameterLayout::new(model.parameters(data)[2..].to_vec()).ok()?;
+    let fitter = Fitter {
+        spread_starts: 3,
+        parallel: false,
+        ..Fitter::default()
+    };
+    let best = fitter.fit(&problem, &layout, &[], None).best().clone();
+    (best.status.converged() && best.ssr.is_finite())
+        .then(|| [best.values[0], best.values[1], best.values[2]])
 }
 
 fn fit_one_size(data: &FitData, options: &FitOptions) -> Result<FitResult, FitError> {
@@ -358,7 +384,7 @@ fn fit_one_size(data: &FitData, options: &FitOptions) -> Result<FitResult, FitEr
         &[brk_layout.default_values()],
         None,
     );
-    let brk_best = canonical_breakage(&options.fitter, &brk_problem, &brk_layout, brk_fit.best());
+    let brk_best = brk_fit.best().clone();
     let brk_unc = uncertainty::analyse(
         &brk_problem,
         &brk_layout,
@@ -438,39 +464,6 @@ fn ssr_of<M: ForwardModel>(problem: &BatchProblem<'_, M>, values: &[f64]) -> Res
     let mut r = vec![0.0; problem.n_residuals()];
     evaluate(problem, values, &mut ws, &mut r).map_err(FitError::StartFailed)?;
     Ok(r.iter().map(|x| x * x).sum())
-}
-
-/// D6 is symmetric under `(phi, gamma, beta) -> (1 - phi, beta, gamma)` when `delta = 0`.
-/// The convention is `gamma < beta` (gamma the fine branch); a fit that ended the other
-/// way round is re-polished from the mirrored point so its uncertainty is computed there.
-fn canonical_breakage<P: crate::fit::lsq::LeastSquares>(
-    fitter: &Fitter,
-    problem: &P,
-    layout: &ParameterLayout,
-    best: &LocalFit,
-) -> LocalFit {
-    let idx = |n: &str| layout.index_of(n);
-    let (Some(phi), Some(gamma), Some(beta), Some(delta)) =
-        (idx("phi"), idx("gamma"), idx("beta"), idx("delta"))
-    else {
-        return best.clone();
-    };
-    let v = &best.values;
-    let params = layout.parameters();
-    let all_free = !params[phi].fixed && !params[gamma].fixed && !params[beta].fixed;
-    if !(all_free && v[delta] == 0.0 && v[gamma] > v[beta]) {
-        return best.clone();
-    }
-    let mut mirrored = v.clone();
-    mirrored[phi] = 1.0 - v[phi];
-    mirrored[gamma] = v[beta];
-    mirrored[beta] = v[gamma];
-    let polished = fitter.local(problem, layout, best.start_index, &mirrored);
-    if polished.status.converged() && polished.ssr <= best.ssr * (1.0 + 1e-6) + 1e-300 {
-        polished
-    } else {
-        best.clone()
-    }
 }
 
 /// Parameter estimates from values and uncertainties of blocks starting at `offset`.
@@ -640,7 +633,7 @@ fn one_size_start(
     let brk = BreakageRegression::from_estimates(&analysis.bii, &data.reference);
     if brk.points.len() >= brk_layout.n_free() {
         let f = quick.fit(&brk, &brk_layout, &[brk_layout.default_values()], None);
-        let best = canonical_breakage(&quick, &brk, &brk_layout, f.best());
+        let best = f.best();
         if best.ssr.is_finite() {
             start[ns..].copy_from_slice(&best.values);
         }
@@ -667,12 +660,34 @@ fn backcalc_with(
         starts.extend(one_size_start(data, &model, &layout, a));
     }
     starts.push(layout.default_values());
+    // A non-normalisable fit starts from the normalisable optimum too, so it can never end
+    // worse than the model it extends (Phi_j <= 1 walls off much of the delta axis).
+    let delta_free = layout
+        .index_of("delta")
+        .is_some_and(|k| !layout.parameters()[k].fixed);
+    if delta_free {
+        let nested = FitOptions {
+            fit_delta: false,
+            ..options.clone()
+        };
+        if let Ok(r) = backcalc_with(data, &nested, form, analysis, None) {
+            let mut v = layout.default_values();
+            for p in &r.parameters {
+                if let Some(k) = layout.index_of(&p.name) {
+                    if !layout.parameters()[k].fixed {
+                        v[k] = p.value;
+                    }
+                }
+            }
+            starts.insert(0, v);
+        }
+    }
     let outcome = options.fitter.fit(&problem, &layout, &starts, observer);
     let best = outcome.best();
     if let ConvergenceStatus::Failed(reason) = &best.status {
         return Err(FitError::StartFailed(reason.clone()));
     }
-    let best = canonical_breakage(&options.fitter, &problem, &layout, best);
+    let best = best.clone();
     let unc = uncertainty::analyse(&problem, &layout, &best, options.covariance)
         .map_err(FitError::StartFailed)?;
     let mut flags = unc.flags.clone();

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 mod common;
 mod dem;
+mod fit;
 mod predict;
 mod synth;
 
@@ -19,6 +20,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Fit Austin selection (D5) and breakage (D6) parameters to a dataset's sieve analyses.
+    Fit(fit::FitArgs),
     /// Predict the product size distribution of a batch grind (D1) for a feed and times.
     Predict(predict::PredictArgs),
     /// Generate the bundled reconstructed datasets (ore-data/) from their recipes.
@@ -31,6 +34,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Fit(args) => fit::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Synth(args) => synth::run(args),
         Command::Dem(cmd) => dem::run(cmd),

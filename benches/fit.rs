@@ -1,0 +1,91 @@
+//! The issue-3 workload: back-calculation of D5 and D6 from a 4-test x 9-time x 14-class
+//! dataset (four mono-sized feeds, the thesis's times 0.5-30 min, sieves 4.75-0.075 mm
+//! and the pan), synthetic with 2.5 % sieving noise.
+//!
+//! - `forward_evaluation`: one evaluation of the objective (36 PSDs by Reid D3 + the D8
+//!   residuals): the unit of work, and the baseline of the ratios.
+//! - `backcalc_serial`: the full multi-start back-calculation with uncertainty, one thread.
+//! - `backcalc`: the same with the starts in parallel (what `grindkin fit` runs).
+//! - `one_size`: the one-size-fraction method (D4 + D7 + D5/D6 regressions) on the same
+//!   data, plus its evaluation on every distribution.
+//!
+//! Target: `backcalc` under 50 ms on the project's 2-core machine. Report the times as
+//! ratios to `forward_evaluation` measured in the same run, since the machine is shared.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use grindkin::fit::synthetic::SyntheticStudy;
+use grindkin::fit::{
+    fit_dataset, AustinModel, BatchProblem, FitData, FitOptions, Fitter, LeastSquares, Method,
+    Objective, SelectionChoice,
+};
+use grindkin::sizes::{sqrt2_series, SizeClasses};
+use grindkin::synth::SievingNoise;
+use std::hint::black_box;
+use std::time::Duration;
+
+fn data() -> FitData {
+    let study = SyntheticStudy {
+        classes: SizeClasses::new(sqrt2_series(4.75, 0.075)).unwrap(),
+        feed_classes: vec![1, 2, 3, 4],
+        times_min: SyntheticStudy::THESIS_TIMES_MIN.to_vec(),
+        purity: 0.97,
+        model: AustinModel::default(),
+        truth: vec![0.8, 1.1, 3.0, 3.0, 0.6, 0.9, 4.5, 0.0],
+        noise: SievingNoise::default(),
+    };
+    let data = study.generate(7).unwrap();
+    assert_eq!(data.tests.len(), 4);
+    assert!(data.tests.iter().all(|t| t.n_times() == 9));
+    assert_eq!(data.class_sets[0].n_classes(), 14);
+    data
+}
+
+fn bench(c: &mut Criterion) {
+    let data = data();
+    let mut group = c.benchmark_group("fit_4_tests_9_times_14_classes");
+    group.measurement_time(Duration::from_secs(8));
+
+    let model = AustinModel::default();
+    let problem = BatchProblem::new(&model, &data, Objective::default()).unwrap();
+    let values = vec![0.8, 1.1, 3.0, 3.0, 0.6, 0.9, 4.5, 0.0];
+    let mut ws = problem.workspace();
+    let mut r = vec![0.0; problem.n_residuals()];
+    group.bench_function("forward_evaluation", |b| {
+        b.iter(|| {
+            problem
+                .residuals(black_box(&values), &mut ws, &mut r)
+                .unwrap();
+            black_box(r[0])
+        })
+    });
+
+    let options = FitOptions {
+        selection: SelectionChoice::Full,
+        ..FitOptions::default()
+    };
+    let serial = FitOptions {
+        fitter: Fitter {
+            parallel: false,
+            ..Fitter::default()
+        },
+        ..options.clone()
+    };
+    group.sample_size(30);
+    group.bench_function("backcalc_serial", |b| {
+        b.iter(|| black_box(fit_dataset(&data, &serial, None).unwrap().ssr))
+    });
+    group.bench_function("backcalc", |b| {
+        b.iter(|| black_box(fit_dataset(&data, &options, None).unwrap().ssr))
+    });
+    let one = FitOptions {
+        method: Method::OneSize,
+        ..options
+    };
+    group.bench_function("one_size", |b| {
+        b.iter(|| black_box(fit_dataset(&data, &one, None).unwrap().ssr))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,668 @@
+//! # Fit outputs: JSON, `params.toml` metadata, plots and the markdown summary
+//!
+//! - [`to_json`]: the machine-readable result of `grindkin fit --json`.
+//! - [`params_metadata`]: the `[fit]` table stored in `params.toml` next to the model
+//!   (method, objective, RMSE, standard errors and intervals, size convention, flags), kept
+//!   as-is by [`crate::io::params`] so a fitted model carries its provenance.
+//! - [`write_report`]: a report folder with PNG + SVG plots (first-order plot per feed
+//!   class with its line; S against size with the fitted curve and the point estimates;
+//!   B curves; measured against predicted cumulative passing per time; a residual map of
+//!   size x time), a CSV of every residual and a `summary.md` linking them.
+
+use crate::fit::data::FitData;
+use crate::fit::workflow::{FitResult, Method};
+use crate::io::atomic::{write_atomic, Overwrite};
+use crate::plot::{HeatMap, LineChart, Mark, PlotError, Series};
+use crate::sizes::fmt_size;
+use serde_json::{json, Map, Value};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+fn opt(v: Option<f64>) -> Value {
+    v.filter(|x| x.is_finite()).map_or(Value::Null, Value::from)
+}
+
+fn value_of(result: &FitResult, name: &str) -> Value {
+    opt(result.parameter(name).map(|p| p.value))
+}
+
+/// The JSON form of a fit result (the shape `grindkin fit --json` prints).
+///
+/// Keys: `dataset`, `method`, `model`, `size_convention`, `selection` {`form`, `a`,
+/// `alpha`, `mu`, `lambda`} (`mu`, `lambda` null for the power law), `breakage` {`phi`,
+/// `gamma`, `beta`, `delta`}, `objective` (its value), `objective_kind`, `ssr`,
+/// `rmse_pct`, `n_residuals`, `dof`, `stderr` {name: value or null}, `ci95` {name:
+/// [lo, hi] or null}, `fixed`, `correlation` {`names`, `matrix`}, `covariance`,
+/// `converged`, `status`, `starts`, `flags`, `notes`, `per_test` [{`id`, `feed_class`,
+/// `s_first_order`, `s_first_order_stderr`, `rmse_pct`}], `first_order`, `bii`.
+pub fn to_json(result: &FitResult, data: &FitData) -> Value {
+    let mut stderr = Map::new();
+    let mut ci95 = Map::new();
+    for p in &result.parameters {
+        stderr.insert(p.name.clone(), opt(p.stderr));
+        ci95.insert(
+            p.name.clone(),
+            p.ci95.map_or(Value::Null, |(lo, hi)| json!([lo, hi])),
+        );
+    }
+    let fixed: Vec<&str> = result
+        .parameters
+        .iter()
+        .filter(|p| p.fixed)
+        .map(|p| p.name.as_str())
+        .collect();
+    let per_test: Vec<Value> = result
+        .per_test
+        .iter()
+        .map(|t| {
+            json!({
+                "id": t.id,
+                "feed_class": t.feed_class,
+                "s_first_order": opt(t.s_first_order),
+                "s_first_order_stderr": opt(t.s_first_order_stderr),
+                "rmse_pct": opt(t.rmse_pct),
+                "bii_phi_gamma_beta": t.bii_phi_gamma_beta,
+            })
+        })
+        .collect();
+    let matrix: Vec<Vec<Value>> = result
+        .correlation
+        .iter()
+        .map(|row| row.iter().map(|c| opt(*c)).collect())
+        .collect();
+    json!({
+        "dataset": data.name,
+        "method": match result.method { Method::OneSize => "one-size", Method::BackCalc => "backcalc" },
+        "model": crate::fit::model::ForwardModel::describe(&result.model),
+        "size_convention": result.model.convention,
+        "selection": {
+            "form": result.model.selection,
+            "a": value_of(result, "a"),
+            "alpha": value_of(result, "alpha"),
+            "mu": value_of(result, "mu"),
+            "lambda": value_of(result, "lambda"),
+        },
+        "breakage": {
+            "phi": value_of(result, "phi"),
+            "gamma": value_of(result, "gamma"),
+            "beta": value_of(result, "beta"),
+            "delta": value_of(result, "delta"),
+        },
+        "objective": result.objective.value(result.ssr),
+        "objective_kind": result.objective.name(),
+        "objective_description": result.objective.describe(),
+        "ssr": result.ssr,
+        "rmse_pct": result.rmse_pct,
+        "n_residuals": result.n_residuals,
+        "dof": result.dof,
+        "stderr": stderr,
+        "ci95": ci95,
+        "fixed": fixed,
+        "correlation": {"names": result.correlation_names, "matrix": matrix},
+        "covariance": result.covariance,
+        "converged": result.converged(),
+        "status": result.status.describe(),
+        "starts": result.starts,
+        "flags": result.flags,
+        "notes": result.notes,
+        "per_test": per_test,
+        "first_order": result.one_size.as_ref().map(|a| &a.first_order),
+        "bii": result.one_size.as_ref().map(|a| &a.bii),
+    })
+}
+
+/// The `[fit]` metadata table written into `params.toml`.
+pub fn params_metadata(result: &FitResult, data: &FitData) -> toml::Table {
+    let mut t = toml::Table::new();
+    t.insert("dataset".into(), data.name.clone().into());
+    t.insert("source".into(), data.source.clone().into());
+    t.insert(
+        "method".into(),
+        match result.method {
+            Method::OneSize => "one-size",
+            Method::BackCalc => "backcalc",
+        }
+        .into(),
+    );
+    t.insert(
+        "model".into(),
+        crate::fit::model::ForwardModel::describe(&result.model).into(),
+    );
+    t.insert("objective_kind".into(), result.objective.name().into());
+    t.insert(
+        "objective".into(),
+        result.objective.value(result.ssr).into(),
+    );
+    t.insert("rmse_pct".into(), result.rmse_pct.into());
+    t.insert("converged".into(), result.converged().into());
+    t.insert("status".into(), result.status.describe().into());
+    t.insert(
+        "grindkin_version".into(),
+        env!("CARGO_PKG_VERSION").to_string().into(),
+    );
+    let mut se = toml::Table::new();
+    let mut ci = toml::Table::new();
+    for p in &result.parameters {
+        if let Some(s) = p.stderr.filter(|s| s.is_finite()) {
+            se.insert(p.name.clone(), s.into());
+        }
+        if let Some((lo, hi)) = p.ci95.filter(|c| c.0.is_finite() && c.1.is_finite()) {
+            ci.insert(
+                p.name.clone(),
+                toml::Value::Array(vec![lo.into(), hi.into()]),
+            );
+        }
+    }
+    t.insert("stderr".into(), se.into());
+    t.insert("ci95".into(), ci.into());
+    let fixed: Vec<toml::Value> = result
+        .parameters
+        .iter()
+        .filter(|p| p.fixed)
+        .map(|p| p.name.clone().into())
+        .collect();
+    t.insert("fixed".into(), fixed.into());
+    let flags: Vec<toml::Value> = result
+        .flags
+        .iter()
+        .map(|f| f.message.clone().into())
+        .collect();
+    t.insert("flags".into(), flags.into());
+    t
+}
+
+/// A plain-text summary for the terminal.
+pub fn text_summary(result: &FitResult, data: &FitData) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} fit of '{}' ({} tests, {} distributions): {}",
+        match result.method {
+            Method::OneSize => "One-size-fraction",
+            Method::BackCalc => "Back-calculation",
+        },
+        data.name,
+        data.tests.len(),
+        data.n_distributions(),
+        result.status.describe()
+    );
+    let _ = writeln!(
+        s,
+        "model: {}",
+        crate::fit::model::ForwardModel::describe(&result.model)
+    );
+    let _ = writeln!(
+        s,
+        "objective ({}): {:.5}   RMSE of cumulative passing: {:.3} %",
+        result.objective.name(),
+        result.objective.value(result.ssr),
+        result.rmse_pct
+    );
+    let _ = writeln!(
+        s,
+        "\n{:<8} {:>12} {:>11} {:>25}  unit",
+        "param", "value", "std.err", "95 % interval"
+    );
+    for p in &result.parameters {
+        let se = p
+            .stderr
+            .map_or_else(|| if p.fixed { "fixed".into() } else { "-".into() }, num);
+        let ci = p.ci95.map_or_else(
+            || "-".into(),
+            |(lo, hi)| format!("[{}, {}]", num(lo), num(hi)),
+        );
+        let _ = writeln!(
+            s,
+            "{:<8} {:>12} {:>11} {:>25}  {}",
+            p.name,
+            num(p.value),
+            se,
+            ci,
+            p.unit
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n{:<8} {:>12} {:>12} {:>10}",
+        "test", "feed class", "S (D4)", "RMSE %"
+    );
+    for t in &result.per_test {
+        let _ = writeln!(
+            s,
+            "{:<8} {:>12} {:>12} {:>10}",
+            t.id,
+            t.feed_class.clone().unwrap_or_else(|| "-".into()),
+            t.s_first_order.map_or("-".into(), |v| format!("{v:.4}")),
+            t.rmse_pct.map_or("-".into(), |v| format!("{v:.3}"))
+        );
+    }
+    for f in &result.flags {
+        let _ = writeln!(s, "flag: {}", f.message);
+    }
+    for n in &result.notes {
+        let _ = writeln!(s, "note: {n}");
+    }
+    s
+}
+
+/// A number for tables: 4 significant digits, scientific outside 1e-3..1e5.
+pub fn num(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if !x.is_finite() {
+        format!("{x}")
+    } else if (1e-3..1e5).contains(&x.abs()) {
+        crate::fit::uncertainty::sig(x)
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+fn file_stem(id: &str) -> String {
+    id.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// Writes the report folder `dir` (already prepared with
+/// [`crate::io::atomic::prepare_report_dir`]): plots, `residuals.csv`, `fit.json` and
+/// `summary.md`. Returns the files written.
+pub fn write_report(
+    dir: &Path,
+    result: &FitResult,
+    data: &FitData,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let mut written: Vec<PathBuf> = Vec::new();
+    let mut md = String::new();
+    let io_err = |path: &Path, e: std::io::Error| PlotError {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let values = result.values();
+    let _ = writeln!(md, "# Fit of `{}`\n", data.name);
+    let _ = writeln!(
+        md,
+        "{}: {}. Model: {}.\n",
+        match result.method {
+            Method::OneSize => "One-size-fraction method (D4 first-order rates, D7 BII, D5/D6 regressions)",
+            Method::BackCalc => "Back-calculation of D5 and D6 from every distribution (D1 solved exactly, BallParam_Batch style)",
+        },
+        result.status.describe(),
+        crate::fit::model::ForwardModel::describe(&result.model)
+    );
+    let _ = writeln!(
+        md,
+        "Objective `{}` = {:.5} ({}); RMSE of cumulative passing **{:.3} %** over {} residuals \
+         ({} degrees of freedom). Standard errors: {:?} covariance.\n",
+        result.objective.name(),
+        result.objective.value(result.ssr),
+        result.objective.describe(),
+        result.rmse_pct,
+        result.n_residuals,
+        result.dof,
+        result.covariance
+    );
+    let _ = writeln!(
+        md,
+        "| parameter | value | std. error | 95 % interval | unit | meaning |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    for p in &result.parameters {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} |",
+            p.name,
+            num(p.value),
+            p.stderr
+                .map_or_else(|| if p.fixed { "fixed".into() } else { "-".into() }, num),
+            p.ci95.map_or_else(
+                || "-".into(),
+                |(lo, hi)| format!("{} - {}", num(lo), num(hi))
+            ),
+            p.unit,
+            p.description
+        );
+    }
+    if !result.flags.is_empty() {
+        let _ = writeln!(md, "\n## Flags\n");
+        for f in &result.flags {
+            let _ = writeln!(md, "- **{:?}**: {}", f.kind, f.message);
+        }
+    }
+    if !result.notes.is_empty() {
+        let _ = writeln!(md, "\n## Notes\n");
+        for n in &result.notes {
+            let _ = writeln!(md, "- {n}");
+        }
+    }
+    let _ = writeln!(md, "\n## Tests\n");
+    let _ = writeln!(
+        md,
+        "| test | feed class | S first-order (1/min) | S fitted (1/min) | RMSE (%) |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for (k, t) in result.per_test.iter().enumerate() {
+        let fitted = data.tests[k].feed_class.and_then(|j| {
+            result
+                .model
+                .rates(&values, data.classes(k))
+                .ok()
+                .map(|r| r[j])
+        });
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |",
+            t.id,
+            t.feed_class.clone().unwrap_or_else(|| "-".into()),
+            match (t.s_first_order, t.s_first_order_stderr) {
+                (Some(s), Some(e)) => format!("{s:.4} +- {e:.4}"),
+                (Some(s), None) => format!("{s:.4}"),
+                _ => "-".into(),
+            },
+            fitted.map_or("-".into(), |v| format!("{v:.4}")),
+            t.rmse_pct.map_or("-".into(), |v| format!("{v:.3}"))
+        );
+    }
+    let _ = writeln!(md, "\n## Plots\n");
+    let mut link = |md: &mut String, title: &str, paths: [PathBuf; 2]| {
+        let name = |p: &PathBuf| {
+            p.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        };
+        let _ = writeln!(
+            md,
+            "### {title}\n\n![{title}]({}) ([SVG]({}))\n",
+            name(&paths[0]),
+            name(&paths[1])
+        );
+        written.extend(paths);
+    };
+
+    // S against size.
+    let mut sel = LineChart {
+        title: "Selection function S against size (D5)".into(),
+        x_label: format!("size [mm] ({})", result.model.convention.describe()),
+        y_label: "S [1/min]".into(),
+        x_log: true,
+        y_log: true,
+        ..Default::default()
+    };
+    let (x_lo, x_hi) = (
+        data.reference.sieves_mm()[data.reference.n_sieves() - 1],
+        data.reference.top_mm(),
+    );
+    let d5 = result.model.selection_params(&values);
+    let curve: Vec<(f64, f64)> = (0..=80)
+        .map(|i| {
+            let x = (x_lo.ln() + (x_hi.ln() - x_lo.ln()) * i as f64 / 80.0).exp();
+            (x, d5.rate_at(x))
+        })
+        .collect();
+    sel.series
+        .push(Series::new("fitted D5", curve, Mark::Line, 0));
+    let class_rates: Vec<(f64, f64)> = (0..data.reference.n_sieves())
+        .filter_map(|k| {
+            let x = result.model.class_size_mm(&data.reference, k);
+            result
+                .model
+                .rates(&values, &data.reference)
+                .ok()
+                .map(|r| (x, r[k]))
+        })
+        .collect();
+    sel.series.push(Series::new(
+        "fitted, per class",
+        class_rates,
+        Mark::Points,
+        2,
+    ));
+    if let Some(a) = &result.one_size {
+        sel.series.push(Series::new(
+            "first-order estimates (D4)",
+            a.first_order
+                .iter()
+                .map(|f| (f.size_mm, f.rate_per_min))
+                .collect(),
+            Mark::Points,
+            1,
+        ));
+    }
+    link(
+        &mut md,
+        "Selection function",
+        sel.save(&dir.join("selection"), Overwrite::Replace)?,
+    );
+
+    // B curves.
+    let mut brk = LineChart {
+        title: "Cumulative breakage function B (D6)".into(),
+        x_label: "size ratio s(i-1) / s(j)".into(),
+        y_label: "B".into(),
+        x_log: true,
+        y_log: true,
+        ..Default::default()
+    };
+    let b = result.model.breakage_params(&values);
+    let s_ref = data.reference.sieves_mm()[0];
+    let ratios: Vec<f64> = (0..=60)
+        .map(|i| 10f64.powf(-2.5 * i as f64 / 60.0))
+        .collect();
+    let parents: Vec<f64> = if b.delta == 0.0 {
+        vec![s_ref]
+    } else {
+        data.tests
+            .iter()
+            .enumerate()
+            .filter_map(|(k, t)| t.feed_class.map(|j| data.classes(k).lower_size_mm(j)))
+            .collect()
+    };
+    for (c, parent) in parents.iter().enumerate() {
+        let phi_j = b.phi_for(*parent, s_ref);
+        brk.series.push(Series::new(
+            if b.delta == 0.0 {
+                "fitted D6".to_string()
+            } else {
+                format!("fitted D6, parent on {} mm", fmt_size(*parent))
+            },
+            ratios
+                .iter()
+                .map(|&r| (r, b.cumulative_at(r, phi_j)))
+                .collect(),
+            Mark::Line,
+            c,
+        ));
+    }
+    if let Some(a) = &result.one_size {
+        for (c, e) in a.bii.iter().enumerate() {
+            brk.series.push(Series::new(
+                format!("BII (D7) {}", e.test),
+                e.points
+                    .iter()
+                    .filter(|p| p.b > 0.0)
+                    .map(|p| (p.size_ratio, p.b))
+                    .collect(),
+                Mark::Points,
+                c + 1,
+            ));
+        }
+    }
+    link(
+        &mut md,
+        "Breakage function",
+        brk.save(&dir.join("breakage"), Overwrite::Replace)?,
+    );
+
+    let mut csv = String::from(
+        "test,time_min,size_mm,measured_passing_pct,predicted_passing_pct,residual_pct\n",
+    );
+    for (k, t) in data.tests.iter().enumerate() {
+        let classes = data.classes(k);
+        let stem = file_stem(&t.id);
+        // First-order plot of the feed class.
+        if let Some(j) = t.feed_class {
+            let mut fo = LineChart {
+                title: format!(
+                    "First-order plot, test {} (class {} mm)",
+                    t.id,
+                    classes.label(j)
+                ),
+                x_label: "grinding time [min]".into(),
+                y_label: "ln(w(t) / w(0)) of the feed class".into(),
+                ..Default::default()
+            };
+            if let Some(f) = result
+                .one_size
+                .as_ref()
+                .and_then(|a| a.first_order.iter().find(|f| f.test == t.id))
+            {
+                let (used, unused): (Vec<_>, Vec<_>) =
+                    f.points.iter().zip(&f.used).partition(|(_, &u)| u);
+                fo.series.push(Series::new(
+                    "measured (used)",
+                    used.iter().map(|(p, _)| **p).collect(),
+                    Mark::Points,
+                    0,
+                ));
+                if !unused.is_empty() {
+                    fo.series.push(Series::new(
+                        "measured (below the floor, not used)",
+                        unused.iter().map(|(p, _)| **p).collect(),
+                        Mark::Points,
+                        7,
+                    ));
+                }
+                let t_max = f
+                    .points
+                    .iter()
+                    .zip(&f.used)
+                    .filter(|(_, &u)| u)
+                    .map(|(p, _)| p.0)
+                    .fold(0.0, f64::max);
+                let shift = f.intercept - t.feed[j].ln();
+                fo.series.push(Series::new(
+                    format!("D4 line, S = {:.4} 1/min", f.rate_per_min),
+                    vec![(0.0, shift), (t_max, shift - f.rate_per_min * t_max)],
+                    Mark::Line,
+                    0,
+                ));
+            }
+            let mut model_pts = vec![(0.0, 0.0)];
+            for l in 0..t.n_times() {
+                let w = result.predictions.fractions(k, l)[j];
+                if w > 0.0 && t.feed[j] > 0.0 && (w / t.feed[j]).ln() > -12.0 {
+                    model_pts.push((t.times_min[l], (w / t.feed[j]).ln()));
+                }
+            }
+            fo.series
+                .push(Series::new("fitted model", model_pts, Mark::Dashed, 1));
+            link(
+                &mut md,
+                &format!("First-order plot, test {}", t.id),
+                fo.save(&dir.join(format!("first_order_{stem}")), Overwrite::Replace)?,
+            );
+        }
+        // Measured against predicted cumulative passing.
+        let mut pass = LineChart {
+            title: format!(
+                "Cumulative passing, test {}: measured (points) and fitted (lines)",
+                t.id
+            ),
+            x_label: "size [mm]".into(),
+            y_label: "cumulative passing [%]".into(),
+            x_log: true,
+            y_range: Some((0.0, 100.0)),
+            ..Default::default()
+        };
+        let sieves = classes.sieves_mm();
+        let mut heat = vec![vec![f64::NAN; t.n_times()]; classes.n_sieves()];
+        // The time index addresses observations, predictions and the map's columns at once.
+        #[allow(clippy::needless_range_loop)]
+        for l in 0..t.n_times() {
+            let pm = classes.cumulative_passing(&t.observed[l]);
+            let pp = classes.cumulative_passing(result.predictions.fractions(k, l));
+            pass.series.push(Series::new(
+                format!("{} min", t.times_min[l]),
+                sieves
+                    .iter()
+                    .zip(&pm)
+                    .map(|(&x, &p)| (x, 100.0 * p))
+                    .collect(),
+                Mark::Points,
+                l,
+            ));
+            pass.series.push(Series::new(
+                "",
+                sieves
+                    .iter()
+                    .zip(&pp)
+                    .map(|(&x, &p)| (x, 100.0 * p))
+                    .collect(),
+                Mark::Line,
+                l,
+            ));
+            for s in 0..classes.n_sieves() {
+                let r = 100.0 * (pm[s] - pp[s]);
+                if s >= t.first_class && t.weights[s] > 0.0 {
+                    heat[s][l] = r;
+                }
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{:.6},{:.6},{:.6}",
+                    t.id,
+                    t.times_min[l],
+                    sieves[s],
+                    100.0 * pm[s],
+                    100.0 * pp[s],
+                    r
+                );
+            }
+        }
+        link(
+            &mut md,
+            &format!("Cumulative passing, test {}", t.id),
+            pass.save(&dir.join(format!("passing_{stem}")), Overwrite::Replace)?,
+        );
+        let map = HeatMap {
+            title: format!(
+                "Residuals, test {}: measured - fitted cumulative passing",
+                t.id
+            ),
+            x_label: "grinding time [min]".into(),
+            y_label: "sieve [mm]".into(),
+            columns: t.times_min.iter().map(|x| format!("{x}")).collect(),
+            rows: sieves.iter().map(|&x| fmt_size(x)).collect(),
+            values: heat,
+            scale: None,
+            unit: "% passing".into(),
+        };
+        link(
+            &mut md,
+            &format!("Residual map, test {}", t.id),
+            map.save(&dir.join(format!("residuals_{stem}")), Overwrite::Replace)?,
+        );
+    }
+    let csv_path = dir.join("residuals.csv");
+    write_atomic(&csv_path, csv.as_bytes(), Overwrite::Replace)
+        .map_err(|e| io_err(&csv_path, e))?;
+    written.push(csv_path);
+    let json_path = dir.join("fit.json");
+    let text = serde_json::to_string_pretty(&to_json(result, data)).unwrap_or_default();
+    write_atomic(&json_path, text.as_bytes(), Overwrite::Replace)
+        .map_err(|e| io_err(&json_path, e))?;
+    written.push(json_path);
+    let _ = writeln!(
+        md,
+        "Every residual is in [residuals.csv](residuals.csv); the full result in [fit.json](fit.json)."
+    );
+    let md_path = dir.join("summary.md");
+    write_atomic(&md_path, md.as_bytes(), Overwrite::Replace).map_err(|e| io_err(&md_path, e))?;
+    written.push(md_path);
+    Ok(written)
+}
