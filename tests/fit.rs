@@ -315,3 +315,633 @@ mod one_size {
         assert!(curved[0].message.contains("upward") && curved[0].message.contains("cushioning"));
     }
 }
+
+/// Writes `study` as a dataset folder `dir/name` and returns its path.
+fn write_study(
+    dir: &std::path::Path,
+    name: &str,
+    s: &SyntheticStudy,
+    seed: u64,
+) -> std::path::PathBuf {
+    let path = dir.join(name);
+    s.dataset(name, seed)
+        .unwrap()
+        .write(&path, grindkin::io::atomic::Overwrite::Refuse)
+        .unwrap();
+    path
+}
+
+/// Rewrites `file` in `dir` with `edit` applied to its text.
+fn edit(dir: &std::path::Path, file: &str, edit: impl Fn(String) -> String) {
+    let p = dir.join(file);
+    let text = std::fs::read_to_string(&p).unwrap();
+    std::fs::write(&p, edit(text)).unwrap();
+}
+
+mod bad_input {
+    use super::*;
+    use grindkin::io::dataset::Dataset;
+
+    fn load(dir: &std::path::Path) -> Result<FitData, FitError> {
+        let ds = Dataset::load(dir).unwrap();
+        FitData::from_dataset(&ds, &ScreenWeights::from_dataset(&ds), None)
+    }
+
+    fn fit_err(dir: &std::path::Path, options: &FitOptions) -> String {
+        match load(dir) {
+            Err(e) => e.to_string(),
+            Ok(data) => fit_dataset(&data, options, None)
+                .expect_err("the fit should fail")
+                .to_string(),
+        }
+    }
+
+    #[test]
+    fn a_test_with_only_its_feed_has_too_few_times() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "d",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            1,
+        );
+        // Keep only the feed rows of T2.
+        edit(&dir, "sieves.csv", |t| {
+            t.lines()
+                .filter(|l| !l.starts_with("T2,") || l.starts_with("T2,0,"))
+                .map(|l| format!("{l}\n"))
+                .collect()
+        });
+        let e = fit_err(&dir, &FitOptions::default());
+        assert!(e.contains("'T2'") && e.contains("too few times"), "{e}");
+    }
+
+    #[test]
+    fn a_back_calculation_needs_four_times() {
+        let tmp = tempfile::tempdir().unwrap();
+        let s = SyntheticStudy {
+            times_min: vec![0.5, 1.0, 2.0],
+            ..study(TRUTH.to_vec(), SievingNoise::default())
+        };
+        let dir = write_study(tmp.path(), "d", &s, 1);
+        let e = fit_err(&dir, &FitOptions::default());
+        assert!(
+            e.contains("too few times") && e.contains("at least 4"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_first_order_plot_needs_two_usable_times() {
+        let tmp = tempfile::tempdir().unwrap();
+        // The -2.36+1.70 feed (S = 1.38 1/min) is all but gone after 5 min.
+        let s = SyntheticStudy {
+            feed_classes: vec![3],
+            times_min: vec![5.0, 10.0, 20.0, 30.0],
+            ..study(TRUTH.to_vec(), SievingNoise::default())
+        };
+        let dir = write_study(tmp.path(), "d", &s, 1);
+        let one = FitOptions {
+            method: Method::OneSize,
+            ..FitOptions::default()
+        };
+        let e = fit_err(&dir, &one);
+        assert!(
+            e.contains("'T1'") && e.contains("too few times for a first-order plot"),
+            "{e}"
+        );
+        assert!(e.contains("-2.36+1.70"), "{e}");
+    }
+
+    #[test]
+    fn a_test_without_breakage_is_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "d",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            1,
+        );
+        // T3's ground products are copies of its feed: the mill did not grind.
+        edit(&dir, "sieves.csv", |t| {
+            let feed: std::collections::HashMap<String, String> = t
+                .lines()
+                .filter(|l| l.starts_with("T3,0,"))
+                .map(|l| {
+                    let f: Vec<&str> = l.split(',').collect();
+                    (f[2].to_string(), f[3].to_string())
+                })
+                .collect();
+            t.lines()
+                .map(|l| {
+                    let f: Vec<&str> = l.split(',').collect();
+                    if f[0] == "T3" && f[1] != "0" {
+                        format!("T3,{},{},{}\n", f[1], f[2], feed[f[2]])
+                    } else {
+                        format!("{l}\n")
+                    }
+                })
+                .collect()
+        });
+        let e = fit_err(&dir, &FitOptions::default());
+        assert!(e.contains("'T3'") && e.contains("shows no breakage"), "{e}");
+    }
+
+    #[test]
+    fn all_weights_zero_is_an_error() {
+        let tmp = tempfile::tempdir().unwrap();
+        let s = study(TRUTH.to_vec(), SievingNoise::default());
+        let dir = write_study(tmp.path(), "d", &s, 1);
+        let mut pairs: Vec<String> = s
+            .classes
+            .sieves_mm()
+            .iter()
+            .map(|x| format!("[{x}, 0.0]"))
+            .collect();
+        pairs.push("[0.0, 0.0]".into());
+        edit(&dir, "dataset.toml", |t| {
+            t.replacen(
+                "\n[[test]]",
+                &format!(
+                    "\n[fit]\nscreen_weights = [{}]\n\n[[test]]",
+                    pairs.join(", ")
+                ),
+                1,
+            )
+        });
+        let e = load(&dir).unwrap_err().to_string();
+        assert!(e.contains("all screen weights are zero"), "{e}");
+    }
+
+    #[test]
+    fn the_one_size_method_needs_mono_sized_feeds() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "d",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            1,
+        );
+        edit(&dir, "dataset.toml", |t| {
+            t.lines()
+                .filter(|l| !l.starts_with("feed_"))
+                .map(|l| format!("{l}\n"))
+                .collect()
+        });
+        let one = FitOptions {
+            method: Method::OneSize,
+            ..FitOptions::default()
+        };
+        let e = fit_err(&dir, &one);
+        assert!(
+            e.contains("one-size-fraction method needs tests of mono-sized feeds")
+                && e.contains("--method backcalc"),
+            "{e}"
+        );
+        // The back-calculation does not need them.
+        let data = load(&dir).unwrap();
+        assert!(fit_dataset(&data, &full_d5(), None).unwrap().converged());
+    }
+
+    #[test]
+    fn bad_options_name_the_problem() {
+        let data = study(TRUTH.to_vec(), SievingNoise::default())
+            .generate(3)
+            .unwrap();
+        let e = fit_dataset(
+            &data,
+            &FitOptions {
+                fixed: vec![("mu".into(), 2.0)],
+                selection: SelectionChoice::PowerLaw,
+                ..FitOptions::default()
+            },
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("cannot fix 'mu'") && e.contains("power law"),
+            "{e}"
+        );
+        let e = fit_dataset(
+            &data,
+            &FitOptions {
+                fixed: vec![("phi".into(), 1.5)],
+                ..FitOptions::default()
+            },
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("phi = 1.5") && e.contains("outside"), "{e}");
+    }
+}
+
+mod extension {
+    //! A model someone adds later, here fines cushioning (`S_i(t) = S_i / (1 + c F(t))`,
+    //! DOMAIN.md §6), solved with the general integrator: it only implements
+    //! `ForwardModel`, and the fitter, objective and uncertainty code take it as it is.
+    use super::*;
+    use grindkin::error::SolveError;
+    use grindkin::fit::lsq::Fitter;
+    use grindkin::fit::uncertainty::analyse;
+    use grindkin::pbm::effects::{FinesCushioning, GrindingModel};
+    use grindkin::synth::{rng, SievingNoise};
+
+    struct Cushioned {
+        base: AustinModel,
+        fines_mm: f64,
+    }
+
+    impl ForwardModel for Cushioned {
+        type Workspace = ();
+        fn describe(&self) -> String {
+            format!("{} with fines cushioning", self.base.describe())
+        }
+        fn parameters(&self, data: &FitData) -> Vec<Parameter> {
+            let mut p = self.base.parameters(data);
+            p.push(Parameter::new(
+                "c",
+                "-",
+                "cushioning strength of the fines",
+                Transform::Logistic { lo: 0.0, hi: 20.0 },
+                0.5,
+                (0.1, 5.0),
+            ));
+            p
+        }
+        fn workspace(&self, _: &FitData) {}
+        fn predict(
+            &self,
+            values: &[f64],
+            data: &FitData,
+            _: &mut (),
+            out: &mut Predictions,
+        ) -> Result<(), SolveError> {
+            let (austin, c) = values.split_at(values.len() - 1);
+            for (k, t) in data.tests.iter().enumerate() {
+                let classes = data.classes(k);
+                let base = self.base.batch(austin, classes, &data.reference)?;
+                let model = FinesCushioning::new(base, classes, c[0], self.fines_mm)?;
+                for (l, w) in model.predict(&t.feed, &t.times_min)?.iter().enumerate() {
+                    out.fractions_mut(k, l).copy_from_slice(w);
+                }
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_state_dependent_model_plugs_into_the_same_fitter() {
+        let base = AustinModel {
+            selection: SelectionForm::PowerLaw,
+            ..AustinModel::default()
+        };
+        let model = Cushioned {
+            base,
+            fines_mm: 0.3,
+        };
+        // a, alpha, phi, gamma, beta, delta, c
+        let truth = [0.9, 1.0, 0.6, 0.9, 4.0, 0.0, 2.0];
+        let classes = SizeClasses::new(sqrt2_series(2.36, 0.15)).unwrap();
+        let s = SyntheticStudy {
+            classes: classes.clone(),
+            feed_classes: vec![0, 1],
+            times_min: vec![0.5, 1.0, 2.0, 4.0, 8.0, 15.0],
+            purity: 0.97,
+            model: base,
+            truth: truth[..6].to_vec(),
+            noise: SievingNoise::none(500.0),
+        };
+        let (mut data, _) = s.truth_predictions().unwrap();
+        let mut exact = Predictions::for_data(&data);
+        model.predict(&truth, &data, &mut (), &mut exact).unwrap();
+        let noise = SievingNoise::default();
+        let mut r = rng(11);
+        for (k, t) in data.tests.iter_mut().enumerate() {
+            for l in 0..t.times_min.len() {
+                let m = noise.sieve(exact.fractions(k, l), &mut r);
+                let total: f64 = m.iter().sum();
+                t.observed[l] = m.iter().map(|x| x / total).collect();
+            }
+        }
+        let problem = BatchProblem::new(&model, &data, Objective::default()).unwrap();
+        let layout = ParameterLayout::new(model.parameters(&data)).unwrap();
+        let fitter = Fitter {
+            spread_starts: 2,
+            ..Fitter::default()
+        };
+        let out = fitter.fit(&problem, &layout, &[], None);
+        let best = out.best();
+        assert!(best.status.converged(), "{:?}", best.status);
+        let u = analyse(&problem, &layout, best, CovarianceKind::Auto).unwrap();
+        let c = layout.index_of("c").unwrap();
+        let (lo, hi) = u.ci95[c].unwrap();
+        assert!(
+            lo <= 2.0 && 2.0 <= hi,
+            "c = {} in [{lo}, {hi}]",
+            best.values[c]
+        );
+        assert!(lo > 0.5, "cushioning is detected: [{lo}, {hi}]");
+        // The first-order model fits the same data clearly worse.
+        let plain = BatchProblem::new(&base, &data, Objective::default()).unwrap();
+        let plain_layout = ParameterLayout::new(base.parameters(&data)).unwrap();
+        let plain_fit = fitter.fit(&plain, &plain_layout, &[], None);
+        assert!(
+            plain_fit.best().ssr > 1.5 * best.ssr,
+            "{} vs {}",
+            plain_fit.best().ssr,
+            best.ssr
+        );
+    }
+}
+
+mod cli {
+    use super::*;
+    use assert_cmd::Command;
+    use predicates::str::contains;
+    use std::path::{Path, PathBuf};
+
+    fn root() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf()
+    }
+
+    fn grindkin() -> Command {
+        let mut c = Command::cargo_bin("grindkin").unwrap();
+        c.current_dir(root());
+        c
+    }
+
+    fn json_of(args: &[&str]) -> serde_json::Value {
+        let out = grindkin().args(args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    }
+
+    #[test]
+    fn json_has_the_documented_shape() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "syn",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            4,
+        );
+        let v = json_of(&[
+            "fit",
+            dir.to_str().unwrap(),
+            "--json",
+            "--selection",
+            "full",
+        ]);
+        for key in ["a", "alpha", "mu", "lambda"] {
+            assert!(
+                v["selection"][key].is_f64(),
+                "selection.{key}: {}",
+                v["selection"]
+            );
+        }
+        for key in ["phi", "gamma", "beta", "delta"] {
+            assert!(v["breakage"][key].is_f64(), "breakage.{key}");
+        }
+        assert!(v["objective"].is_f64());
+        assert!(v["rmse_pct"].as_f64().unwrap() < 1.0);
+        assert_eq!(v["converged"], true);
+        assert_eq!(v["method"], "backcalc");
+        assert_eq!(v["size_convention"], "upper_size");
+        for key in ["a", "alpha", "mu", "lambda", "phi", "gamma", "beta"] {
+            assert!(v["stderr"][key].as_f64().unwrap() > 0.0, "stderr.{key}");
+            let ci = v["ci95"][key].as_array().unwrap();
+            assert!(ci[0].as_f64() < ci[1].as_f64());
+        }
+        assert!(v["stderr"]["delta"].is_null(), "delta is fixed");
+        assert_eq!(v["fixed"], serde_json::json!(["delta"]));
+        let per_test = v["per_test"].as_array().unwrap();
+        assert_eq!(per_test.len(), 4);
+        for t in per_test {
+            assert!(t["id"].is_string());
+            assert!(t["s_first_order"].as_f64().unwrap() > 0.0);
+            assert!(t["rmse_pct"].as_f64().unwrap() > 0.0);
+        }
+        let names = v["correlation"]["names"].as_array().unwrap();
+        assert_eq!(names.len(), 7);
+        assert_eq!(v["correlation"]["matrix"][0][0], 1.0);
+        // The truth lies inside the intervals of this well-designed study.
+        for (key, truth) in [("a", 0.8), ("phi", 0.6), ("beta", 4.5)] {
+            let ci = v["ci95"][key].as_array().unwrap();
+            let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+            assert!(lo < truth && truth < hi, "{key}: [{lo}, {hi}]");
+        }
+    }
+
+    #[test]
+    fn one_size_method_and_power_law_options() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "syn",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            4,
+        );
+        let v = json_of(&[
+            "fit",
+            dir.to_str().unwrap(),
+            "--method",
+            "one-size",
+            "--json",
+        ]);
+        assert_eq!(v["method"], "one-size");
+        assert_eq!(v["first_order"].as_array().unwrap().len(), 4);
+        assert!(v["per_test"][0]["bii_phi_gamma_beta"].is_array());
+        let v = json_of(&[
+            "fit",
+            dir.to_str().unwrap(),
+            "--selection",
+            "power-law",
+            "--size-convention",
+            "geometric",
+            "--objective",
+            "passing",
+            "--fix",
+            "beta=4.5",
+            "--json",
+        ]);
+        assert!(v["selection"]["mu"].is_null() && v["selection"]["lambda"].is_null());
+        assert_eq!(v["size_convention"], "geometric_mean");
+        assert_eq!(v["objective_kind"], "absolute_passing");
+        assert_eq!(v["breakage"]["beta"], 4.5);
+    }
+
+    #[test]
+    fn out_writes_a_model_predict_can_use_and_is_never_clobbered() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "syn",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            4,
+        );
+        let out = tmp.path().join("params.toml");
+        grindkin()
+            .args(["fit", dir.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .assert()
+            .success()
+            .stdout(contains("model written to"));
+        let p = grindkin::io::params::read_params(&out).unwrap();
+        let meta = p.fit_metadata.expect("[fit] table");
+        assert_eq!(meta["method"].as_str(), Some("backcalc"));
+        assert!(meta["stderr"]["a"].as_float().unwrap() > 0.0);
+        assert_eq!(p.model.classes.n_classes(), 14);
+        grindkin()
+            .args([
+                "predict",
+                out.to_str().unwrap(),
+                "--feed",
+                "-2.36+1.70",
+                "--times",
+                "1,5",
+            ])
+            .assert()
+            .success();
+        std::fs::write(&out, "mine").unwrap();
+        grindkin()
+            .args(["fit", dir.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .assert()
+            .code(2)
+            .stderr(contains("refusing to overwrite"));
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "mine");
+    }
+
+    #[test]
+    fn report_folder_holds_the_plots_and_a_summary_linking_them() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "syn",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            4,
+        );
+        let report = tmp.path().join("report");
+        grindkin()
+            .args([
+                "fit",
+                dir.to_str().unwrap(),
+                "--report",
+                report.to_str().unwrap(),
+            ])
+            .assert()
+            .success();
+        let summary = std::fs::read_to_string(report.join("summary.md")).unwrap();
+        let mut stems = vec!["selection".to_string(), "breakage".to_string()];
+        for t in ["T1", "T2", "T3", "T4"] {
+            stems.push(format!("first_order_{t}"));
+            stems.push(format!("passing_{t}"));
+            stems.push(format!("residuals_{t}"));
+        }
+        for stem in &stems {
+            for ext in ["png", "svg"] {
+                let f = format!("{stem}.{ext}");
+                assert!(report.join(&f).is_file(), "{f} missing");
+                assert!(
+                    summary.contains(&format!("({f})")),
+                    "summary does not link {f}"
+                );
+            }
+        }
+        assert!(report.join("residuals.csv").is_file() && report.join("fit.json").is_file());
+        // A folder the user made is not written into.
+        let mine = tmp.path().join("mine");
+        std::fs::create_dir(&mine).unwrap();
+        std::fs::write(mine.join("notes.txt"), "x").unwrap();
+        grindkin()
+            .args([
+                "fit",
+                dir.to_str().unwrap(),
+                "--report",
+                mine.to_str().unwrap(),
+            ])
+            .assert()
+            .code(2)
+            .stderr(contains("not made by grindkin"));
+    }
+
+    #[test]
+    fn weights_from_the_command_line_and_their_errors() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_study(
+            tmp.path(),
+            "syn",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            4,
+        );
+        let d = dir.to_str().unwrap();
+        let all = json_of(&["fit", d, "--json"]);
+        let dropped = json_of(&["fit", d, "--json", "--weight", "pan=0,0.075=0,0.106=0"]);
+        assert!(dropped["n_residuals"].as_u64() < all["n_residuals"].as_u64());
+        grindkin()
+            .args(["fit", d, "--weight", "0.5=1"])
+            .assert()
+            .code(2)
+            .stderr(contains("no test has that sieve"));
+        grindkin()
+            .args(["fit", d, "--weight", "0.5"])
+            .assert()
+            .code(2)
+            .stderr(contains("expected NAME=VALUE"));
+        let every: Vec<String> = sqrt2_series(4.75, 0.075)
+            .iter()
+            .map(|s| format!("{s}=0"))
+            .chain(["pan=0".to_string()])
+            .collect();
+        grindkin()
+            .args(["fit", d, "--weight", &every.join(",")])
+            .assert()
+            .code(2)
+            .stderr(contains("all screen weights are zero"));
+        grindkin()
+            .args(["fit", d, "--fix", "nope=1"])
+            .assert()
+            .code(2)
+            .stderr(contains("cannot fix 'nope'"));
+        grindkin()
+            .args(["fit", "ore-data/no-such-set"])
+            .assert()
+            .code(2)
+            .stderr(contains("no-such-set"));
+    }
+
+    #[test]
+    fn malachite_back_calculation_finds_the_thesis_maximum_and_flags_the_steep_drop() {
+        let v = json_of(&["fit", "ore-data/malachite", "--json"]);
+        assert_eq!(v["converged"], true);
+        assert_eq!(v["selection"]["form"], "full");
+        // The thesis's "optimum feed size" is 2 mm: the fitted D5 peaks there.
+        let mu = v["selection"]["mu"].as_f64().unwrap();
+        assert!((1.7..2.36).contains(&mu), "mu {mu}");
+        // Following the drop 0.534 -> 0.055 1/min takes a size exponent far outside the
+        // range of ores, and the report says so.
+        let alpha = v["selection"]["alpha"].as_f64().unwrap();
+        assert!(alpha > 5.0, "alpha {alpha}");
+        let flags = v["flags"].as_array().unwrap();
+        assert!(flags
+            .iter()
+            .any(|f| f["kind"] == "atypical" && f["parameters"][0] == "alpha"));
+        assert!(v["rmse_pct"].as_f64().unwrap() < 6.0);
+        let s: Vec<f64> = v["per_test"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t["s_first_order"].as_f64().unwrap())
+            .collect();
+        for (est, thesis) in s.iter().zip([1.345, 2.441, 2.892, 0.534, 0.055]) {
+            assert!(
+                (est / thesis - 1.0).abs() < 0.05,
+                "first-order {est} vs {thesis}"
+            );
+        }
+    }
+}
