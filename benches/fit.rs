@@ -8,15 +8,21 @@
 //! - `backcalc`: the same with the starts in parallel (what `grindkin fit` runs).
 //! - `one_size`: the one-size-fraction method (D4 + D7 + D5/D6 regressions) on the same
 //!   data, plus its evaluation on every distribution.
+//! - `backcalc_naive_solver`: the serial back-calculation with a forward model that
+//!   rebuilds D5/D6 with powers and solves through `BatchGrinding::solve` (the prediction
+//!   path, which switches to the matrix exponential at a Reid amplification of 1e3): what
+//!   the fit costs without the fit-specific evaluation of `AustinModel`.
 //!
 //! Target: `backcalc` under 50 ms on the project's 2-core machine. Report the times as
 //! ratios to `forward_evaluation` measured in the same run, since the machine is shared.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use grindkin::fit::synthetic::SyntheticStudy;
+use grindkin::error::SolveError;
+use grindkin::fit::uncertainty::{analyse, CovarianceKind};
 use grindkin::fit::{
-    fit_dataset, AustinModel, BatchProblem, FitData, FitOptions, Fitter, LeastSquares, Method,
-    Objective, SelectionChoice,
+    fit_dataset, AustinModel, BatchProblem, FitData, FitOptions, Fitter, ForwardModel,
+    LeastSquares, Method, Objective, Parameter, ParameterLayout, Predictions, SelectionChoice,
 };
 use grindkin::sizes::{sqrt2_series, SizeClasses};
 use grindkin::synth::SievingNoise;
@@ -38,6 +44,35 @@ fn data() -> FitData {
     assert!(data.tests.iter().all(|t| t.n_times() == 9));
     assert_eq!(data.class_sets[0].n_classes(), 14);
     data
+}
+
+/// D5/D6 rebuilt with powers and solved by the prediction path, for comparison.
+struct NaiveAustin(AustinModel);
+
+impl ForwardModel for NaiveAustin {
+    type Workspace = ();
+    fn describe(&self) -> String {
+        "naive".into()
+    }
+    fn parameters(&self, data: &FitData) -> Vec<Parameter> {
+        self.0.parameters(data)
+    }
+    fn workspace(&self, _: &FitData) {}
+    fn predict(
+        &self,
+        values: &[f64],
+        data: &FitData,
+        _: &mut (),
+        out: &mut Predictions,
+    ) -> Result<(), SolveError> {
+        for (k, t) in data.tests.iter().enumerate() {
+            let batch = self.0.batch(values, data.classes(k), &data.reference)?;
+            for (l, w) in batch.solve(&t.feed, &t.times_min)?.iter().enumerate() {
+                out.fractions_mut(k, l).copy_from_slice(w);
+            }
+        }
+        Ok(())
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -83,6 +118,21 @@ fn bench(c: &mut Criterion) {
     };
     group.bench_function("one_size", |b| {
         b.iter(|| black_box(fit_dataset(&data, &one, None).unwrap().ssr))
+    });
+    let naive = NaiveAustin(model);
+    let naive_problem = BatchProblem::new(&naive, &data, Objective::default()).unwrap();
+    let layout = ParameterLayout::new(naive.parameters(&data)).unwrap();
+    let serial_fitter = Fitter {
+        parallel: false,
+        ..Fitter::default()
+    };
+    group.sample_size(10);
+    group.bench_function("backcalc_naive_solver", |b| {
+        b.iter(|| {
+            let out = serial_fitter.fit(&naive_problem, &layout, &[], None);
+            let u = analyse(&naive_problem, &layout, out.best(), CovarianceKind::Auto).unwrap();
+            black_box((out.best().ssr, u.dof))
+        })
     });
     group.finish();
 }

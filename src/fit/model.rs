@@ -8,7 +8,7 @@
 //! [`crate::fit::lsq`] minimises them, so a new model (blend interaction, fines
 //! cushioning, a two-population strength distribution, chipping) plugs into the same
 //! fitter, objective and uncertainty code by implementing this trait. Models whose rates
-//! depend on time or state predict with [`crate::pbm::integrate`]; linear ones with the
+//! depend on time or state predict with [`crate::pbm::integrate()`]; linear ones with the
 //! exact solver ([`crate::pbm::BatchGrinding`], Reid D3 with a matrix-exponential
 //! fallback).
 //!
