@@ -915,6 +915,36 @@ mod cli {
     }
 
     #[test]
+    fn a_bend_without_a_visible_maximum_is_tested_not_assumed() {
+        grindkin()
+            .args(["fit", "ore-data/gold-blends"])
+            .assert()
+            .code(2)
+            .stderr(contains("choose one with --ore"));
+        // Osiri's D5 maximum (about 3.3 mm) lies above its coarsest feed, but the bend
+        // below it is in the data: the F-test keeps the full D5, and the flag says that mu
+        // and lambda are extrapolated.
+        let v = json_of(&["fit", "ore-data/gold-blends", "--ore", "S", "--json"]);
+        assert_eq!(v["selection"]["form"], "full");
+        let notes = v["notes"].to_string();
+        assert!(
+            notes.contains("both D5 forms") && notes.contains("is kept"),
+            "{notes}"
+        );
+        assert!(v["flags"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f["kind"] == "no_rate_maximum"));
+        let mu = v["ci95"]["mu"].as_array().unwrap();
+        assert!(
+            mu[0].as_f64().unwrap() < 4.0 && 4.0 < mu[1].as_f64().unwrap(),
+            "{mu:?}"
+        );
+        assert!(v["notes"].to_string().contains("blend test(s) left out"));
+    }
+
+    #[test]
     fn malachite_back_calculation_finds_the_thesis_maximum_and_flags_the_steep_drop() {
         let v = json_of(&["fit", "ore-data/malachite", "--json"]);
         assert_eq!(v["converged"], true);

@@ -568,8 +568,9 @@ impl ForwardModel for AustinModel {
                         Some(xm) => format!(
                             "the fitted D5 maximum ({xm:.3} mm) lies above the coarsest class \
                              holding material ({coarsest:.3} mm): no class shows the rate \
-                             maximum, so mu and lambda are not identified by these data (fit \
-                             the pure power law with --selection power-law, or fix them)"
+                             maximum, so mu and lambda only describe how S bends below it and \
+                             are extrapolated beyond the data (see their standard errors and \
+                             correlation; --selection power-law or --fix avoids them)"
                         ),
                         None => format!(
                             "lambda ({:.3}) <= alpha ({:.3}): the fitted D5 curve has no \

@@ -312,3 +312,96 @@ impl<M: ForwardModel> LeastSquares for BatchProblem<'_, M> {
         Some(ids)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::data::FitTest;
+    use crate::fit::lsq::evaluate;
+    use crate::fit::model::AustinModel;
+    use crate::sizes::SizeClasses;
+
+    /// One test, classes 2.36 / 1.70 / 1.18 / pan, feed in class 1, one ground product.
+    fn data(weights: Vec<f64>) -> FitData {
+        let c = SizeClasses::new(vec![2.36, 1.70, 1.18]).unwrap();
+        let t = FitTest {
+            id: "T".into(),
+            class_set: 0,
+            feed: vec![0.0, 1.0, 0.0, 0.0],
+            feed_class: Some(1),
+            times_min: vec![1.0],
+            observed: vec![vec![0.0, 0.5, 0.3, 0.2]],
+            weights,
+            first_class: 1,
+            closure: vec![1.0],
+        };
+        FitData::new("t", vec![c], vec![t]).unwrap()
+    }
+
+    fn predictions(d: &FitData, w: [f64; 4]) -> Predictions {
+        let mut p = Predictions::for_data(d);
+        p.fractions_mut(0, 0).copy_from_slice(&w);
+        p
+    }
+
+    #[test]
+    fn layout_leaves_out_empty_classes_above_the_feed_and_dropped_screens() {
+        let d = data(vec![1.0, 1.0, 0.0, 0.5]);
+        let l = ResidualLayout::new(&Objective::default(), &d);
+        let screens: Vec<usize> = l.sites.iter().map(|s| s.screen).collect();
+        assert_eq!(screens, vec![1, 3]);
+        assert!((l.root_weights[1] - 0.5f64.sqrt()).abs() < 1e-15);
+        let l = ResidualLayout::new(&Objective::AbsolutePassing, &d);
+        assert_eq!(
+            l.sites.iter().map(|s| s.screen).collect::<Vec<_>>(),
+            vec![1]
+        );
+    }
+
+    #[test]
+    fn d8_with_and_without_its_floor() {
+        let d = data(vec![1.0; 4]);
+        let p = predictions(&d, [0.0, 0.4, 0.35, 0.25]);
+        let literal = Objective::RelativeRetained { floor: 0.0 };
+        let l = ResidualLayout::new(&literal, &d);
+        let mut r = vec![0.0; l.sites.len()];
+        residuals_into(&literal, &l, &d, &p, &mut r);
+        assert!((r[0] - 0.1 / 0.4).abs() < 1e-15);
+        assert!((r[1] - (-0.05 / 0.35)).abs() < 1e-15);
+        // A floor far above the fractions turns D8 into an absolute error / floor.
+        let floored = Objective::RelativeRetained { floor: 10.0 };
+        residuals_into(&floored, &l, &d, &p, &mut r);
+        assert!((r[0] - 0.1 / (0.16f64 + 100.0).sqrt()).abs() < 1e-15);
+        // Passing: sieve 1.70 passes 0.5 measured, 0.6 predicted.
+        let pass = Objective::AbsolutePassing;
+        let lp = ResidualLayout::new(&pass, &d);
+        let mut rp = vec![0.0; lp.sites.len()];
+        residuals_into(&pass, &lp, &d, &p, &mut rp);
+        assert!((rp[0] - 100.0 * (0.5 - 0.6)).abs() < 1e-12);
+        assert!((rp[1] - 100.0 * (0.2 - 0.25)).abs() < 1e-12);
+        assert_eq!(
+            passing_rmse_pct(&d, &predictions(&d, [0.0, 0.5, 0.3, 0.2])).0,
+            0.0
+        );
+    }
+
+    #[test]
+    fn the_literal_d8_on_an_empty_prediction_is_an_error_not_a_nan() {
+        // The power law with a = 0 predicts no breakage at all: screens holding material
+        // are predicted empty, where (F - R)/R is infinite.
+        let d = data(vec![1.0; 4]);
+        let model = AustinModel {
+            selection: crate::fit::model::SelectionForm::PowerLaw,
+            ..AustinModel::default()
+        };
+        let problem =
+            BatchProblem::new(&model, &d, Objective::RelativeRetained { floor: 0.0 }).unwrap();
+        let mut ws = problem.workspace();
+        let mut r = vec![0.0; problem.n_residuals()];
+        let e = evaluate(&problem, &[0.0, 1.0, 0.6, 0.9, 4.0, 0.0], &mut ws, &mut r).unwrap_err();
+        assert!(e.contains("inf"), "{e}");
+        assert!(
+            BatchProblem::new(&model, &d, Objective::RelativeRetained { floor: -1.0 }).is_err()
+        );
+    }
+}

@@ -442,22 +442,39 @@ pub fn normal_quantile(p: f64) -> f64 {
     }
 }
 
-/// The 97.5 % quantile of Student's t with `dof` degrees of freedom: exact for 1 and 2,
-/// the Cornish-Fisher expansion beyond (error below 1e-3 from 3 degrees of freedom).
-pub fn student_t_975(dof: f64) -> f64 {
+/// The `p` quantile (0.5 < p < 1) of Student's t with `dof` degrees of freedom: exact for
+/// 1 and 2 degrees of freedom, the Cornish-Fisher expansion beyond (error below 1e-3 of
+/// the value from 3 degrees of freedom at p <= 0.995).
+pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
     if dof <= 1.0 {
-        return 12.706_204_736;
+        return (std::f64::consts::PI * (p - 0.5)).tan();
     }
     if dof <= 2.0 {
-        return 4.302_652_730;
+        return (2.0 * p - 1.0) / (2.0 * p * (1.0 - p)).sqrt();
     }
-    let z = normal_quantile(0.975);
+    let z = normal_quantile(p);
     let (z2, n) = (z * z, dof);
     let g1 = (z2 + 1.0) * z / 4.0;
     let g2 = ((5.0 * z2 + 16.0) * z2 + 3.0) * z / 96.0;
     let g3 = (((3.0 * z2 + 19.0) * z2 + 17.0) * z2 - 15.0) * z / 384.0;
     let g4 = ((((79.0 * z2 + 776.0) * z2 + 1482.0) * z2 - 1920.0) * z2 - 945.0) * z / 92160.0;
     z + g1 / n + g2 / (n * n) + g3 / (n * n * n) + g4 / (n * n * n * n)
+}
+
+/// The 97.5 % quantile of Student's t (two-sided 95 % intervals).
+pub fn student_t_975(dof: f64) -> f64 {
+    student_t_quantile(0.975, dof)
+}
+
+/// The `p` quantile of Fisher's F with `d1` = 1 or 2 numerator degrees of freedom and
+/// `d2` denominator degrees of freedom (for comparing nested fits): `t^2` for `d1 = 1`,
+/// the closed form `(d2/2) ((1 - p)^(-2/d2) - 1)` for `d1 = 2`. `None` otherwise.
+pub fn f_quantile(p: f64, d1: usize, d2: f64) -> Option<f64> {
+    match d1 {
+        1 => Some(student_t_quantile(0.5 + p / 2.0, d2).powi(2)),
+        2 => Some(d2 / 2.0 * ((1.0 - p).powf(-2.0 / d2) - 1.0)),
+        _ => None,
+    }
 }
 
 #[cfg(test)]

@@ -38,8 +38,9 @@ pub enum Method {
 /// Which form of D5 to fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SelectionChoice {
-    /// The full D5 if the data show a rate maximum, else the pure power law (see
-    /// [`choose_form`]).
+    /// The full D5 if the first-order rates show a maximum. Otherwise the one-size method
+    /// regresses the pure power law, and the back-calculation fits both forms and keeps
+    /// the full D5 only if an F-test of the nested fits (99 %) says its bend is real.
     #[default]
     Auto,
     /// The pure power law.
@@ -198,10 +199,11 @@ impl FitResult {
     }
 }
 
-/// The D5 form to fit: the choice, or for [`SelectionChoice::Auto`] the full D5 when the
-/// first-order rates show a maximum (a coarser feed class breaking slower than a finer
-/// one), the pure power law when they do not, and the full D5 when there are no
-/// first-order rates (checked after the fit). The note says why.
+/// The D5 form to start from: the choice, or for [`SelectionChoice::Auto`] the full D5
+/// when the first-order rates show a maximum (a coarser feed class breaking slower than a
+/// finer one), the pure power law when they do not, and the full D5 when there are no
+/// first-order rates. (Without a visible maximum the back-calculation then also fits the
+/// other form and compares.) The note says why.
 pub fn choose_form(
     choice: SelectionChoice,
     analysis: Option<&OneSizeAnalysis>,
@@ -565,21 +567,31 @@ fn fit_backcalc(
         None
     };
     let (form, note) = choose_form(options.selection, analysis.as_ref());
-    notes.extend(note);
     let mut result = backcalc_with(data, options, form, analysis.as_ref(), observer)?;
-    if options.selection == SelectionChoice::Auto
-        && analysis.is_none()
-        && result
-            .flags
-            .iter()
-            .any(|f| f.kind == FlagKind::NoRateMaximum)
-    {
-        notes.push(
-            "the full D5 found no rate maximum inside the data, so the pure power law was \
-             fitted instead (mu and lambda are not identified by these data)"
-                .into(),
-        );
-        result = backcalc_with(data, options, SelectionForm::PowerLaw, None, observer)?;
+    let shown = analysis
+        .as_ref()
+        .is_some_and(OneSizeAnalysis::shows_rate_maximum);
+    if options.selection == SelectionChoice::Auto && !shown {
+        // No class shows the maximum: the full D5 is kept only if its bend is supported by
+        // the data, by an F-test of the nested fits at 99 %.
+        let (full, power) = if form == SelectionForm::Full {
+            let p = backcalc_with(
+                data,
+                options,
+                SelectionForm::PowerLaw,
+                analysis.as_ref(),
+                None,
+            )?;
+            (result, p)
+        } else {
+            let f = backcalc_with(data, options, SelectionForm::Full, analysis.as_ref(), None)?;
+            (f, result)
+        };
+        let (keep_full, message) = compare_forms(&full, &power);
+        notes.push(message);
+        result = if keep_full { full } else { power };
+    } else {
+        notes.extend(note);
     }
     if let Some(a) = &analysis {
         result.flags.extend(a.flags.iter().cloned());
@@ -598,6 +610,37 @@ fn fit_backcalc(
     );
     result.one_size = analysis;
     Ok(result)
+}
+
+/// Whether the full D5 fits significantly better than the pure power law (F-test of the
+/// nested fits at 99 % on the objective's residuals), with a note that says so.
+fn compare_forms(full: &FitResult, power: &FitResult) -> (bool, String) {
+    let extra = ["mu", "lambda"]
+        .iter()
+        .filter(|n| full.parameter(n).is_some_and(|p| !p.fixed))
+        .count();
+    let dof = full.dof as f64;
+    let f = if extra > 0 && full.ssr > 0.0 && dof > 0.0 {
+        (power.ssr - full.ssr) / extra as f64 / (full.ssr / dof)
+    } else {
+        f64::INFINITY
+    };
+    let critical = uncertainty::f_quantile(0.99, extra.max(1), dof).unwrap_or(f64::INFINITY);
+    let keep = full.converged() && (f > critical || !power.converged());
+    let message = format!(
+        "no first-order plot shows the rate maximum, so both D5 forms were fitted: the full D5 \
+         lowers the objective from {} to {} (F = {}, 99 % critical value {}); {}",
+        sig(power.objective.value(power.ssr)),
+        sig(full.objective.value(full.ssr)),
+        sig(f),
+        sig(critical),
+        if keep {
+            "the bend below the maximum is real, so the full D5 is kept"
+        } else {
+            "not significant, so the pure power law is kept"
+        }
+    );
+    (keep, message)
 }
 
 /// One-size estimates as a start of the back-calculation: the D5 and D6 regressions,
