@@ -17,8 +17,8 @@
 //! ratios to `forward_evaluation` measured in the same run, since the machine is shared.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use grindkin::fit::synthetic::SyntheticStudy;
 use grindkin::error::SolveError;
+use grindkin::fit::synthetic::SyntheticStudy;
 use grindkin::fit::uncertainty::{analyse, CovarianceKind};
 use grindkin::fit::{
     fit_dataset, AustinModel, BatchProblem, FitData, FitOptions, Fitter, ForwardModel,
