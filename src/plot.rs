@@ -240,8 +240,8 @@ impl LineChart {
             .y_desc(&self.y_label)
             .x_labels(10)
             .y_labels(10)
-            .x_label_formatter(&|v| tick_label(*v))
-            .y_label_formatter(&|v| tick_label(*v))
+            .x_label_formatter(&|v| axis_tick(*v, self.x_log))
+            .y_label_formatter(&|v| axis_tick(*v, self.y_log))
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 19))
             .light_line_style(RGBColor(235, 235, 235))
@@ -309,6 +309,17 @@ impl LineChart {
                 .map_err(|e| e.to_string())?;
         }
         Ok(())
+    }
+}
+
+/// A tick label on a linear or logarithmic axis. On a linear axis plotters computes the
+/// tick at zero as a sum of steps, which can leave round-off like -2.2e-16; a linear tick
+/// below 1e-12 in magnitude is that zero.
+fn axis_tick(v: f64, log: bool) -> String {
+    if !log && v.abs() < 1e-12 {
+        "0".into()
+    } else {
+        tick_label(v)
     }
 }
 
