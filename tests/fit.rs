@@ -975,3 +975,31 @@ mod cli {
         }
     }
 }
+
+mod data_selection {
+    use super::*;
+    use grindkin::io::dataset::Dataset;
+
+    #[test]
+    fn blend_models_can_select_blend_tests_with_their_compositions() {
+        let ds = Dataset::load(std::path::Path::new("ore-data/gold-blends")).unwrap();
+        let w = ScreenWeights::from_dataset(&ds);
+        let blends = FitData::from_dataset_where(&ds, &w, &|t| t.is_blend()).unwrap();
+        assert_eq!(blends.tests.len(), 4);
+        for t in &blends.tests {
+            let sum: f64 = t.composition.values().sum();
+            assert!(
+                t.composition.len() >= 2 && (sum - 1.0).abs() < 1e-9,
+                "{:?}",
+                t.composition
+            );
+        }
+        let s = FitData::from_dataset(&ds, &w, Some("S")).unwrap();
+        assert!(s.tests.iter().all(|t| t.composition.get("S") == Some(&1.0)));
+        assert!(s.notes.iter().any(|n| n.contains("blend")));
+        let e = FitData::from_dataset(&ds, &w, Some("X"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no pure test of ore 'X'"), "{e}");
+    }
+}

@@ -14,7 +14,9 @@
 
 use crate::error::ModelError;
 use crate::io::dataset::Dataset;
+use crate::io::dataset::TestSpec;
 use crate::sizes::{fmt_size, SizeClasses};
+use std::collections::BTreeMap;
 use thiserror::Error;
 
 /// Minimum change of cumulative passing [fraction] at some sieve between the feed and the
@@ -207,6 +209,9 @@ pub struct FitTest {
     pub first_class: usize,
     /// Sample total / feed total of each ground product (sieving closure).
     pub closure: Vec<f64>,
+    /// Mass fraction of each ore in the feed (one entry = 1 for a pure ore; blends for
+    /// models of blend interactions).
+    pub composition: BTreeMap<String, f64>,
 }
 
 impl FitTest {
@@ -303,10 +308,27 @@ impl FitData {
             ));
         }
 
+        let mut data = Self::from_dataset_where(dataset, weights, &|spec| {
+            spec.pure_ore() == Some(chosen.as_str())
+        })?;
+        notes.append(&mut data.notes);
+        data.notes = notes;
+        Ok(data)
+    }
+
+    /// Prepares the tests of `dataset` for which `select` is true (any composition:
+    /// blend models select blends too).
+    pub fn from_dataset_where(
+        dataset: &Dataset,
+        weights: &ScreenWeights,
+        select: &dyn Fn(&TestSpec) -> bool,
+    ) -> Result<Self, FitError> {
+        weights.check()?;
+        let source = dataset.dir.display().to_string();
         let mut class_sets: Vec<SizeClasses> = Vec::new();
         let mut tests = Vec::new();
         for t in dataset.tests() {
-            if t.spec.pure_ore() != Some(chosen.as_str()) {
+            if !select(t.spec) {
                 continue;
             }
             let id = t.spec.id.clone();
@@ -395,12 +417,13 @@ impl FitData {
                 weights,
                 first_class,
                 closure: t.sieves.closure[1..].to_vec(),
+                composition: t.spec.composition.clone(),
             });
         }
         if tests.is_empty() {
             return Err(FitError::Dataset {
                 file: source,
-                message: format!("no test of ore '{chosen}'"),
+                message: "no test is selected for fitting".into(),
             });
         }
         for &(s, _) in &weights.overrides {
@@ -421,7 +444,7 @@ impl FitData {
             class_sets,
             reference,
             tests,
-            notes,
+            notes: Vec::new(),
         };
         data.check_weights()?;
         Ok(data)

@@ -608,6 +608,7 @@ mod tests {
             weights: ScreenWeights::default().resolve(c),
             first_class: j,
             closure: vec![1.0; 3],
+            composition: Default::default(),
         };
         let tests = vec![
             test("A", 0, &a, 0),

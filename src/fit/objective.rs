@@ -334,6 +334,7 @@ mod tests {
             weights,
             first_class: 1,
             closure: vec![1.0],
+            composition: Default::default(),
         };
         FitData::new("t", vec![c], vec![t]).unwrap()
     }

@@ -55,6 +55,7 @@ impl SyntheticStudy {
                     observed: vec![vec![0.0; self.classes.n_classes()]; self.times_min.len()],
                     weights: ScreenWeights::default().resolve(&self.classes),
                     closure: vec![1.0; self.times_min.len()],
+                    composition: Default::default(),
                 }
             })
             .collect();
