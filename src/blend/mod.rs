@@ -41,6 +41,9 @@
 //! - Kapur, P.C., Fuerstenau, D.W. (1987). Energy split in multicomponent grinding.
 //!   Int. J. Miner. Process. 24, 125-142.
 
+pub mod fit;
+pub mod report;
+
 use crate::error::{ModelError, SolveError};
 use crate::pbm::kinetics::GrindingKinetics;
 use crate::pbm::model::OreModel;

@@ -275,12 +275,14 @@ impl FitData {
                         message: "every test is a blend; fitting needs tests of one ore".into(),
                     })
                 }
-                many => return Err(FitError::Dataset {
-                    file: source,
-                    message: format!(
+                many => {
+                    return Err(FitError::Dataset {
+                        file: source,
+                        message: format!(
                         "the dataset holds tests of several ores {many:?}; choose one with --ore"
                     ),
-                }),
+                    })
+                }
             },
         };
         let blends = dataset.spec.tests.iter().filter(|t| t.is_blend()).count();

@@ -195,7 +195,9 @@ pub fn analyse<P: LeastSquares>(
 
     // Column scaling: a zero column is a parameter without effect.
     let norms: Vec<f64> = (0..p).map(|k| jac.column(k).norm()).collect();
-    let dead: Vec<usize> = (0..p).filter(|&k| norms[k].is_nan() || norms[k] <= 0.0).collect();
+    let dead: Vec<usize> = (0..p)
+        .filter(|&k| norms[k].is_nan() || norms[k] <= 0.0)
+        .collect();
     if !dead.is_empty() {
         flags.push(Flag {
             parameters: names(&dead),

@@ -17,13 +17,13 @@
 //! | `non_normalizable_breakage` | as none | `delta` in [0.15, 0.35] |
 //! | `coarse_abnormal_breakage` | D5 with `mu` in [1.2, 2.5] mm, `Lambda` in [2, 4] | - |
 //! | `chipping` | as none | `k_c` in [0.03, 0.08] 1/min, chips below 0.150 mm |
-//! | `blend_interaction` | two ores, `a` 2x apart | energy split `theta` in [1.5, 3], `kappa` in [0.85, 0.95] |
+//! | `blend_interaction` | two ores, `a` 2x apart | energy split `theta` in [1.5, 3], pair excess `beta` in [-0.8, -0.3] |
 //!
 //! Base ranges: `a` in [0.3, 1.2] 1/min, `alpha` in [0.7, 1.3], `Phi` in [0.45, 0.75],
 //! `gamma` in [0.7, 1.2], `beta` in [3, 6].
 
 use super::{mono_size_feed, rng, sample_records, Rng, SievingNoise, SyntheticDataset};
-use crate::blend::{energy_split, Blend, BlendComponent};
+use crate::blend::{Blend, BlendComponent};
 use crate::error::SolveError;
 use crate::pbm::effects::{
     Chipping, FinesCushioning, FirstOrder, GrindingModel, StrengthDistribution,
@@ -149,6 +149,131 @@ fn describe_ore(out: &mut String, table: &str, s: &AustinSelection, b: &AustinBr
     );
 }
 
+/// The interaction hidden in a synthetic blend study: energy split `theta` and the excess
+/// efficiency `beta` of the pair (`kappa = 1 + beta x (1 - x)`), as in
+/// [`crate::blend::Interaction`]. Zero for both is additive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlendTruth {
+    /// Energy-split exponent [-].
+    pub theta: f64,
+    /// Pairwise excess efficiency [-].
+    pub beta: f64,
+}
+
+/// A synthetic blend study: a soft and a hard ore (the hard one's `a` 0.4-0.6 times the
+/// soft one's), each with pure tests of the -2.36+1.70 and -1.18+0.85 mm feeds, and blends
+/// of 25, 50 and 75 % soft ore from the -2.36+1.70 mm feed, ground under `truth`. With
+/// `resolved`, every blend sample is also sieved per component (the `component` column).
+/// Returns the sieve records, the `[[test]]` tables and the truth description.
+pub fn blend_records(
+    r: &mut Rng,
+    truth: &BlendTruth,
+    resolved: bool,
+) -> Result<(Vec<crate::io::sieves::SieveRecord>, String, String), SolveError> {
+    let classes = hidden_classes();
+    let noise = SievingNoise::default();
+    let mut times = vec![0.0];
+    times.extend_from_slice(&HIDDEN_TIMES_MIN);
+    let (sel_a, br_a) = random_ore(r, false);
+    let (mut sel_b, br_b) = random_ore(r, false);
+    sel_b.a_per_min = sel_a.a_per_min * uniform(r, 0.4, 0.6);
+    let mut text = String::new();
+    describe_ore(&mut text, "ore.soft", &sel_a, &br_a);
+    describe_ore(&mut text, "ore.hard", &sel_b, &br_b);
+    let _ = writeln!(
+        text,
+        "[interaction]\ntheta = {:.6}\nbeta_hard_soft = {:.6}\n",
+        truth.theta, truth.beta
+    );
+    let mut tests = String::new();
+    let mut add_test = |id: &str, class: usize, composition: &str| {
+        let _ = write!(
+            tests,
+            "[[test]]\nid = \"{id}\"\nfeed_top_mm = {}\nfeed_bottom_mm = {}\ncomposition = {{ {composition} }}\n\n",
+            fmt_size(classes.upper_size_mm(class)),
+            fmt_size(classes.lower_size_mm(class))
+        );
+    };
+    let mut records = Vec::new();
+    let ores = [("soft", sel_a, br_a), ("hard", sel_b, br_b)];
+    for (name, s, b) in &ores {
+        let model = ore_model(&classes, *s, *b).batch()?;
+        for &class in &FEED_CLASSES[1..3] {
+            let id = format!("{name}-{}", fmt_size(classes.lower_size_mm(class)));
+            let w = model.solve(&mono_size_feed(&classes, class, 0.97), &times)?;
+            records.extend(sample_records(&id, &classes, &times, &w, None, &noise, r));
+            add_test(&id, class, &format!("{name} = 1.0"));
+        }
+    }
+    let components: Vec<BlendComponent> = ores
+        .iter()
+        .map(|(n, s, b)| BlendComponent {
+            name: n.to_string(),
+            model: ore_model(&classes, *s, *b),
+        })
+        .collect();
+    let mut interaction = crate::blend::Interaction::additive();
+    interaction.theta = truth.theta;
+    interaction
+        .pair_excess
+        .insert(crate::blend::Interaction::pair("soft", "hard"), truth.beta);
+    for share in [0.25, 0.5, 0.75] {
+        let blend = Blend::new(components.clone(), vec![share, 1.0 - share])?;
+        let class = FEED_CLASSES[1];
+        let feed = mono_size_feed(&classes, class, 0.97);
+        let p = blend.predict(&interaction, &[feed.clone(), feed], &times)?;
+        let id = format!("blend-{:.0}", 100.0 * share);
+        records.extend(sample_records(
+            &id, &classes, &times, &p.total, None, &noise, r,
+        ));
+        if resolved {
+            for (k, c) in components.iter().enumerate() {
+                let own: Vec<Vec<f64>> = p.components[k]
+                    .iter()
+                    .map(|w| w.iter().map(|v| v / blend.shares[k]).collect())
+                    .collect();
+                records.extend(sample_records(
+                    &id,
+                    &classes,
+                    &times,
+                    &own,
+                    Some(&c.name),
+                    &noise,
+                    r,
+                ));
+            }
+        }
+        add_test(
+            &id,
+            class,
+            &format!("soft = {share}, hard = {}", 1.0 - share),
+        );
+    }
+    Ok((records, tests, text))
+}
+
+/// A synthetic blend dataset (see [`blend_records`]) drawn with `seed`.
+pub fn blend_dataset(
+    seed: u64,
+    truth: &BlendTruth,
+    resolved: bool,
+) -> Result<SyntheticDataset, SolveError> {
+    let mut r = rng(seed);
+    let (records, tests, text) = blend_records(&mut r, truth, resolved)?;
+    let dataset_toml = format!(
+        "name = \"synthetic-blends-{seed}\"\nsource = \"synthetic\"\ncitation = \"grindkin synth::hidden::blend_dataset, seed {seed}\"\n\n{tests}"
+    );
+    let truth_toml = format!("# Generated by grindkin synth::hidden::blend_dataset (seed {seed})\nseed = {seed}\n\n{text}");
+    Ok(SyntheticDataset {
+        dataset_toml,
+        records,
+        truth_toml,
+        readme: format!(
+            "# Synthetic blend study (seed {seed})\n\nSynthetic data: see truth.toml.\n"
+        ),
+    })
+}
+
 /// A dataset hiding `effect`, drawn with `seed`.
 pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDataset, SolveError> {
     let classes = hidden_classes();
@@ -180,57 +305,13 @@ pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDatas
     };
 
     if effect == Effect::BlendInteraction {
-        let (sel_a, br_a) = random_ore(&mut r, false);
-        let (mut sel_b, br_b) = random_ore(&mut r, false);
-        sel_b.a_per_min = sel_a.a_per_min * uniform(&mut r, 0.4, 0.6);
-        let theta = uniform(&mut r, 1.5, 3.0);
-        let kappa = uniform(&mut r, 0.85, 0.95);
-        describe_ore(&mut truth, "ore.soft", &sel_a, &br_a);
-        describe_ore(&mut truth, "ore.hard", &sel_b, &br_b);
-        let _ = writeln!(
-            truth,
-            "[interaction]\ntheta = {theta:.6}\nkappa = {kappa:.6}\n"
-        );
-        let ores = [("soft", sel_a, br_a), ("hard", sel_b, br_b)];
-        for (name, s, b) in &ores {
-            let model = ore_model(&classes, *s, *b).batch()?;
-            for &class in &FEED_CLASSES[1..3] {
-                let id = format!("{name}-{}", fmt_size(classes.lower_size_mm(class)));
-                let w = model.solve(&mono_size_feed(&classes, class, 0.97), &times)?;
-                records.extend(sample_records(
-                    &id, &classes, &times, &w, None, &noise, &mut r,
-                ));
-                add_test(&mut toml, &id, class, &format!("{name} = 1.0"));
-            }
-        }
-        let components: Vec<BlendComponent> = ores
-            .iter()
-            .map(|(n, s, b)| BlendComponent {
-                name: n.to_string(),
-                model: ore_model(&classes, *s, *b),
-            })
-            .collect();
-        for share in [0.25, 0.5, 0.75] {
-            let blend = Blend::new(components.clone(), vec![share, 1.0 - share])?;
-            let class = FEED_CLASSES[1];
-            let g = blend.grindability(class)?;
-            let factors: Vec<f64> = energy_split(&g, &blend.shares, theta)
-                .into_iter()
-                .map(|e| e * kappa)
-                .collect();
-            let feed = mono_size_feed(&classes, class, 0.97);
-            let p = blend.predict_with_factors(&factors, &[feed.clone(), feed], &times)?;
-            let id = format!("blend-{:.0}", 100.0 * share);
-            records.extend(sample_records(
-                &id, &classes, &times, &p.total, None, &noise, &mut r,
-            ));
-            add_test(
-                &mut toml,
-                &id,
-                class,
-                &format!("soft = {share}, hard = {}", 1.0 - share),
-            );
-        }
+        let truth_interaction = BlendTruth {
+            theta: uniform(&mut r, 1.5, 3.0),
+            beta: uniform(&mut r, -0.8, -0.3),
+        };
+        let (records, tests, truth_text) = blend_records(&mut r, &truth_interaction, false)?;
+        toml.push_str(&tests);
+        truth.push_str(&truth_text);
         return Ok(SyntheticDataset {
             dataset_toml: toml,
             records,

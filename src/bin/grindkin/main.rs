@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod blend;
 mod common;
 mod dem;
 mod predict;
@@ -21,6 +22,8 @@ struct Cli {
 enum Command {
     /// Predict the product size distribution of a batch grind (D1) for a feed and times.
     Predict(predict::PredictArgs),
+    /// Ore blends: measured against additive and interaction models, and what-if predictions.
+    Blend(blend::BlendArgs),
     /// Generate the bundled reconstructed datasets (ore-data/) from their recipes.
     Synth(synth::SynthArgs),
     /// Discrete-element simulation of the mill charge.
@@ -33,6 +36,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Predict(args) => predict::run(args),
         Command::Synth(args) => synth::run(args),
+        Command::Blend(args) => blend::run(args),
         Command::Dem(cmd) => dem::run(cmd),
     };
     match result {

@@ -7,7 +7,7 @@ use clap::Args;
 use grindkin::io::params::read_params;
 use grindkin::io::sieves::read_sieves;
 use grindkin::pbm::{OreModel, Prediction};
-use grindkin::plot::{LineChart, Mark, Series};
+use grindkin::plot::{Legend, LineChart, Mark, Series};
 use grindkin::sizes::fmt_size;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -188,6 +188,7 @@ pub fn run(args: PredictArgs) -> Result<()> {
             x_log: true,
             y_range: Some((0.0, 100.0)),
             series,
+            legend: Legend::UpperLeft,
             ..Default::default()
         };
         let [png, svg] = chart.save(&stem, overwrite(args.force))?;
