@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod blend;
 mod common;
 mod dem;
 mod fit;
@@ -24,6 +25,8 @@ enum Command {
     Fit(fit::FitArgs),
     /// Predict the product size distribution of a batch grind (D1) for a feed and times.
     Predict(predict::PredictArgs),
+    /// Ore blends: measured against additive and interaction models, and what-if predictions.
+    Blend(blend::BlendArgs),
     /// Generate the bundled reconstructed datasets (ore-data/) from their recipes.
     Synth(synth::SynthArgs),
     /// Discrete-element simulation of the mill charge.
@@ -37,6 +40,7 @@ fn main() -> ExitCode {
         Command::Fit(args) => fit::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Synth(args) => synth::run(args),
+        Command::Blend(args) => blend::run(args),
         Command::Dem(cmd) => dem::run(cmd),
     };
     match result {
