@@ -217,6 +217,7 @@ pub fn blend_data(
                 weights: resolved_weights.clone(),
                 first_class: first_feed_class(&feeds[p]),
                 closure: vec![1.0; ground.len()],
+                composition: std::iter::once(((*name).clone(), 1.0)).collect(),
             });
             cases_component.push(Case {
                 blend: blend_index,
@@ -237,6 +238,7 @@ pub fn blend_data(
             weights: resolved_weights,
             first_class,
             closure: t.sieves.closure[1..].to_vec(),
+            composition: t.spec.composition.clone(),
         });
         cases_total.push(Case {
             blend: blend_index,
