@@ -3,7 +3,6 @@
 
 use assert_cmd::Command;
 use grindkin::blend::fit::{study_blends, BlendOptions, BlendStudy};
-use grindkin::fit::SelectionChoice;
 use grindkin::io::atomic::Overwrite;
 use grindkin::io::dataset::Dataset;
 use grindkin::synth::hidden::{blend_dataset, BlendTruth};
@@ -15,9 +14,7 @@ fn root() -> PathBuf {
 }
 
 fn options() -> BlendOptions {
-    let mut o = BlendOptions::default();
-    o.ore_fit.selection = SelectionChoice::Full;
-    o
+    BlendOptions::default()
 }
 
 fn study_of(seed: u64, truth: BlendTruth, resolved: bool) -> (tempfile::TempDir, BlendStudy) {

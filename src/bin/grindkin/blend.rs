@@ -13,7 +13,7 @@ use std::path::PathBuf;
 /// D5 form of the pure-ore fits.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum Selection {
-    /// Full D5 if the data call for it, else the power law.
+    /// Full D5 if the data call for it (a visible maximum, or an F test), else the power law.
     Auto,
     /// The pure power law.
     PowerLaw,
@@ -45,7 +45,7 @@ pub struct BlendArgs {
     #[arg(long, default_value_t = 240.0)]
     max_time: f64,
     /// D5 form of the pure-ore fits.
-    #[arg(long, value_enum, default_value_t = Selection::Full)]
+    #[arg(long, value_enum, default_value_t = Selection::Auto)]
     selection: Selection,
     /// Replace an existing report folder's files.
     #[arg(long)]
