@@ -168,6 +168,21 @@ fn data_range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
 }
 
 impl LineChart {
+    /// A chart of cumulative % passing against size on a log axis (0-100 %), the usual
+    /// PSD plot, with the legend in the empty upper-left corner.
+    pub fn cumulative_passing(title: impl Into<String>, series: Vec<Series>) -> Self {
+        Self {
+            title: title.into(),
+            x_label: "size [mm]".into(),
+            y_label: "cumulative passing [%]".into(),
+            x_log: true,
+            y_range: Some((0.0, 100.0)),
+            series,
+            legend: Legend::UpperLeft,
+            ..Default::default()
+        }
+    }
+
     /// Saves `<stem>.png` and `<stem>.svg`, returning both paths.
     pub fn save(&self, stem: &Path, overwrite: Overwrite) -> Result<[PathBuf; 2], PlotError> {
         save_both(self, stem, overwrite)
@@ -342,6 +357,20 @@ fn axis_tick(v: f64, log: bool) -> String {
     } else {
         tick_label(v)
     }
+}
+
+/// A file-name stem made from a test id: letters, digits, `-` and `_` kept, anything
+/// else (spaces, `/` of component targets, `+` of class labels) replaced by `_`.
+pub fn file_stem(id: &str) -> String {
+    id.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// A tick label with at most 3 significant digits and no trailing zeros (0.3, 1.18, 25).

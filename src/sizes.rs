@@ -188,6 +188,19 @@ impl SizeClasses {
         passing
     }
 
+    /// The cumulative-passing curve as (size [mm], passing [%]) points from the top size
+    /// (100 %) down the sieves: what PSD plots draw.
+    pub fn passing_curve_pct(&self, fractions: &[f64]) -> Vec<(f64, f64)> {
+        let mut pts = vec![(self.top_mm, 100.0)];
+        pts.extend(
+            self.sieves_mm
+                .iter()
+                .zip(self.cumulative_passing(fractions))
+                .map(|(&s, p)| (s, 100.0 * p)),
+        );
+        pts
+    }
+
     /// Cumulative fraction retained on each sieve (length `n_sieves`): `R_k = sum_{i<=k} w_i`.
     pub fn cumulative_retained(&self, fractions: &[f64]) -> Vec<f64> {
         debug_assert_eq!(fractions.len(), self.n_classes());

@@ -113,66 +113,31 @@ pub struct BlendData {
     cases: Vec<Case>,
 }
 
-fn mono_classes(
-    sieves: Vec<f64>,
-    top: Option<f64>,
-    bottom: Option<f64>,
-) -> Result<SizeClasses, ModelError> {
-    match (top, bottom) {
-        (Some(top), Some(bottom))
-            if (bottom - sieves[0]).abs() <= 1e-3 * bottom && top > sieves[0] * (1.0 + 1e-3) =>
-        {
-            SizeClasses::with_top(sieves, top)
-        }
-        _ => SizeClasses::new(sieves),
-    }
-}
-
 /// Prepares the blend tests of `dataset` for fitting, with `ores` the sorted ore names.
+/// The whole-sample targets are prepared exactly as `fit` prepares tests
+/// ([`FitData::from_dataset_where`]); resolved components are added after them.
 pub fn blend_data(
     dataset: &Dataset,
     weights: &ScreenWeights,
     ores: &[String],
 ) -> Result<BlendData, FitError> {
-    let source = dataset.dir.display().to_string();
-    let mut class_sets: Vec<SizeClasses> = Vec::new();
-    let mut totals = Vec::new();
+    let totals = FitData::from_dataset_where(dataset, weights, &|spec| spec.is_blend())?;
     let mut components = Vec::new();
     let mut blends = Vec::new();
-    let mut cases_total = Vec::new();
-    let mut cases_component = Vec::new();
-    for t in dataset.tests() {
-        if !t.spec.is_blend() {
-            continue;
-        }
-        let id = t.spec.id.clone();
-        let err = |message: String| FitError::Test {
-            file: source.clone(),
-            test: id.clone(),
-            message,
-        };
-        let classes = mono_classes(
-            t.sieves.sieves_mm().to_vec(),
-            t.spec.feed_top_mm,
-            t.spec.feed_bottom_mm,
-        )
-        .map_err(|e| err(e.to_string()))?;
-        let class_set = match class_sets.iter().position(|c| *c == classes) {
-            Some(k) => k,
-            None => {
-                class_sets.push(classes.clone());
-                class_sets.len() - 1
-            }
-        };
-        let samples = &t.sieves.samples;
-        if samples.len() < 2 {
-            return Err(err(
-                "only the feed (t = 0) was sieved: a blend test needs ground products".into(),
-            ));
-        }
-        let feed = samples[0].fractions();
-        let first_class = first_feed_class(&feed);
-        let resolved_weights = weights.resolve(&classes);
+    let mut cases: Vec<Case> = (0..totals.tests.len())
+        .map(|blend| Case {
+            blend,
+            component: None,
+        })
+        .collect();
+    for (blend_index, (t, total)) in dataset
+        .tests()
+        .into_iter()
+        .filter(|t| t.spec.is_blend())
+        .zip(&totals.tests)
+        .enumerate()
+    {
+        debug_assert_eq!(t.spec.id, total.id);
         let (names, shares): (Vec<&String>, Vec<f64>) = t
             .spec
             .composition
@@ -188,8 +153,7 @@ pub fn blend_data(
                     .expect("ores cover every blend")
             })
             .collect();
-        let mut feeds = vec![feed.clone(); names.len()];
-        let blend_index = blends.len();
+        let mut feeds = vec![total.feed.clone(); names.len()];
         for (p, name) in names.iter().enumerate() {
             let own: Vec<_> = t
                 .sieves
@@ -197,9 +161,6 @@ pub fn blend_data(
                 .iter()
                 .filter(|s| s.component.as_deref() == Some(name.as_str()))
                 .collect();
-            if own.is_empty() {
-                continue;
-            }
             if let Some(f) = own.iter().find(|s| s.time_min == 0.0) {
                 feeds[p] = f.fractions();
             }
@@ -208,58 +169,36 @@ pub fn blend_data(
                 continue;
             }
             components.push(FitTest {
-                id: format!("{id}/{name}"),
-                class_set,
+                id: format!("{}/{name}", total.id),
                 feed: feeds[p].clone(),
                 feed_class: None,
                 times_min: ground.iter().map(|s| s.time_min).collect(),
                 observed: ground.iter().map(|s| s.fractions()).collect(),
-                weights: resolved_weights.clone(),
                 first_class: first_feed_class(&feeds[p]),
                 closure: vec![1.0; ground.len()],
                 composition: std::iter::once(((*name).clone(), 1.0)).collect(),
+                ..total.clone()
             });
-            cases_component.push(Case {
+            cases.push(Case {
                 blend: blend_index,
                 component: Some(p),
             });
         }
-        let feed_class = match (t.spec.feed_top_mm, t.spec.feed_bottom_mm) {
-            (Some(top), Some(bottom)) if bottom > 0.0 => classes.class_between(top, bottom),
-            _ => None,
-        };
-        totals.push(FitTest {
-            id: id.clone(),
-            class_set,
-            feed,
-            feed_class,
-            times_min: samples[1..].iter().map(|s| s.time_min).collect(),
-            observed: samples[1..].iter().map(|s| s.fractions()).collect(),
-            weights: resolved_weights,
-            first_class,
-            closure: t.sieves.closure[1..].to_vec(),
-            composition: t.spec.composition.clone(),
-        });
-        cases_total.push(Case {
-            blend: blend_index,
-            component: None,
-        });
         blends.push(BlendTest {
-            id,
+            id: total.id.clone(),
             ores: ore_idx,
             shares,
-            class_set,
-            feed_class: feed_class.unwrap_or(first_class),
+            class_set: total.class_set,
+            feed_class: total.feed_class.unwrap_or(total.first_class),
             feeds,
             total_target: blend_index,
         });
     }
-    let mut tests = totals;
+    let mut tests = totals.tests.clone();
     tests.extend(components);
-    let mut cases = cases_total;
-    cases.extend(cases_component);
-    let mut data = FitData::new(&dataset.spec.name, class_sets, tests)?;
-    data.source = source;
+    let mut data = FitData::new(&dataset.spec.name, totals.class_sets.clone(), tests)?;
+    data.source = totals.source.clone();
+    data.notes = totals.notes.clone();
     data.notes.push(format!(
         "{} blend test(s); pure-ore tests fitted separately",
         blends.len()

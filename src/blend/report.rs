@@ -10,7 +10,7 @@ use super::fit::{BlendStudy, InteractionFit, WhatIf};
 use crate::fit::data::FitData;
 use crate::fit::model::{ForwardModel, Predictions};
 use crate::io::atomic::{prepare_report_dir, write_atomic, Overwrite};
-use crate::plot::{Legend, LineChart, Mark, Series};
+use crate::plot::{file_stem, Legend, LineChart, Mark, Series};
 use crate::sizes::fmt_size;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -213,16 +213,7 @@ fn composition_label(c: &[(String, f64)]) -> String {
 }
 
 fn passing_points(data: &FitData, k: usize, fractions: &[f64]) -> Vec<(f64, f64)> {
-    let classes = data.classes(k);
-    let passing = classes.cumulative_passing(fractions);
-    let mut pts: Vec<(f64, f64)> = classes
-        .sieves_mm()
-        .iter()
-        .zip(&passing)
-        .map(|(&s, &p)| (s, 100.0 * p))
-        .collect();
-    pts.insert(0, (classes.top_mm(), 100.0));
-    pts
+    data.classes(k).passing_curve_pct(fractions)
 }
 
 /// Writes the report folder: `summary.md`, `blend.json` and the plots.
@@ -319,23 +310,17 @@ pub fn write_report(
                 c,
             ));
         }
-        let stem = dir.join(format!("psd-{}", safe(&b.id)));
-        LineChart {
-            title: format!("{}: measured, additive (dashed), interaction (solid)", b.id),
-            x_label: "size [mm]".into(),
-            y_label: "cumulative passing [%]".into(),
-            x_log: true,
-            y_range: Some((0.0, 100.0)),
+        let stem = dir.join(format!("psd-{}", file_stem(&b.id)));
+        LineChart::cumulative_passing(
+            format!("{}: measured, additive (dashed), interaction (solid)", b.id),
             series,
-            legend: Legend::UpperLeft,
-            ..Default::default()
-        }
+        )
         .save(&stem, Overwrite::Replace)
         .map_err(|e| e.to_string())?;
-        files.push(format!("psd-{}", safe(&b.id)));
+        files.push(format!("psd-{}", file_stem(&b.id)));
         if let Some(j) = t.feed_class {
             let fo = first_order_series(data, k, j, &study.additive_predictions, chosen);
-            let stem = dir.join(format!("first-order-{}", safe(&b.id)));
+            let stem = dir.join(format!("first-order-{}", file_stem(&b.id)));
             LineChart {
                 title: format!(
                     "{}: top class -{}+{} mm, first-order plot",
@@ -350,7 +335,7 @@ pub fn write_report(
             }
             .save(&stem, Overwrite::Replace)
             .map_err(|e| e.to_string())?;
-            files.push(format!("first-order-{}", safe(&b.id)));
+            files.push(format!("first-order-{}", file_stem(&b.id)));
         }
         let _ = writeln!(
             md,
@@ -361,8 +346,8 @@ pub fn write_report(
             b.rmse_interaction_pct,
             b.rate_factors.iter().map(|(n, f)| format!("{n} x{f:.3}")).collect::<Vec<_>>().join(", "),
             b.additive_time_error_pct.map(|e| format!(" The additive model misjudges the time to the blend's final P80 by {e:+.1} %.")).unwrap_or_default(),
-            safe(&b.id),
-            safe(&b.id)
+            file_stem(&b.id),
+            file_stem(&b.id)
         );
     }
     if let Some(w) = what_if {
@@ -427,18 +412,6 @@ fn pick_times(n: usize) -> Vec<usize> {
         2 => vec![0, 1],
         _ => vec![0, n / 2, n - 1],
     }
-}
-
-fn safe(id: &str) -> String {
-    id.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 fn first_order_series(

@@ -12,7 +12,7 @@
 use crate::fit::data::FitData;
 use crate::fit::workflow::{FitResult, Method};
 use crate::io::atomic::{write_atomic, Overwrite};
-use crate::plot::{HeatMap, LineChart, Mark, PlotError, Series};
+use crate::plot::{file_stem, HeatMap, LineChart, Mark, PlotError, Series};
 use crate::sizes::fmt_size;
 use serde_json::{json, Map, Value};
 use std::fmt::Write as _;
@@ -256,18 +256,6 @@ pub fn num(x: f64) -> String {
     } else {
         format!("{x:.3e}")
     }
-}
-
-fn file_stem(id: &str) -> String {
-    id.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 /// Writes the report folder `dir` (already prepared with
@@ -569,17 +557,13 @@ pub fn write_report(
             );
         }
         // Measured against predicted cumulative passing.
-        let mut pass = LineChart {
-            title: format!(
+        let mut pass = LineChart::cumulative_passing(
+            format!(
                 "Cumulative passing, test {}: measured (points) and fitted (lines)",
                 t.id
             ),
-            x_label: "size [mm]".into(),
-            y_label: "cumulative passing [%]".into(),
-            x_log: true,
-            y_range: Some((0.0, 100.0)),
-            ..Default::default()
-        };
+            Vec::new(),
+        );
         let sieves = classes.sieves_mm();
         let mut heat = vec![vec![f64::NAN; t.n_times()]; classes.n_sieves()];
         // The time index addresses observations, predictions and the map's columns at once.

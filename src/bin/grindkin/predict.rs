@@ -7,7 +7,7 @@ use clap::Args;
 use grindkin::io::params::read_params;
 use grindkin::io::sieves::read_sieves;
 use grindkin::pbm::{OreModel, Prediction};
-use grindkin::plot::{Legend, LineChart, Mark, Series};
+use grindkin::plot::{LineChart, Mark, Series};
 use grindkin::sizes::fmt_size;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -168,29 +168,21 @@ pub fn run(args: PredictArgs) -> Result<()> {
         let series = prediction
             .times_min
             .iter()
-            .zip(&passing)
+            .zip(&prediction.fractions)
             .enumerate()
-            .map(|(k, (t, p))| {
-                let mut pts: Vec<(f64, f64)> = classes
-                    .sieves_mm()
-                    .iter()
-                    .zip(p)
-                    .map(|(&s, &v)| (s, 100.0 * v))
-                    .collect();
-                pts.insert(0, (classes.top_mm(), 100.0));
-                Series::new(format!("{t} min"), pts, Mark::LinePoints, k)
+            .map(|(k, (t, w))| {
+                Series::new(
+                    format!("{t} min"),
+                    classes.passing_curve_pct(w),
+                    Mark::LinePoints,
+                    k,
+                )
             })
             .collect();
-        let chart = LineChart {
-            title: format!("Predicted batch grind, feed {}", args.feed),
-            x_label: "size [mm]".into(),
-            y_label: "cumulative passing [%]".into(),
-            x_log: true,
-            y_range: Some((0.0, 100.0)),
+        let chart = LineChart::cumulative_passing(
+            format!("Predicted batch grind, feed {}", args.feed),
             series,
-            legend: Legend::UpperLeft,
-            ..Default::default()
-        };
+        );
         let [png, svg] = chart.save(&stem, overwrite(args.force))?;
         eprintln!("wrote {} and {}", png.display(), svg.display());
     }
