@@ -143,11 +143,15 @@ def main():
     res["shoulder_deg"], res["toe_deg"] = sh, toe
     res["n_dumps"] = len(dumps)
     sens = {}
-    for depth_d in (1, 2, 3):
+    for depth_d in (1, 2, 3, 4, 5):
         for thr in (0.25, 0.5, 0.75):
             s2, t2, _, _ = angles(dumps, depth_d * D_BALL, thr)
             sens[f"depth{depth_d}d_thr{thr}"] = {"shoulder_deg": s2, "toe_deg": t2}
     res["angle_sensitivity"] = sens
+    # mean occupancy of the 2 d layer over 115..145 deg: balls carried above the body of
+    # the charge (in the lifter pockets for variant A); near 0.5 it makes the 0.5
+    # crossing ill-defined, see README
+    res["occupancy_115_145"] = statistics.mean(f[115:145])
     # centre of mass of the charge (angle ccw from 3 o'clock, radius)
     cx = statistics.mean(x for _, pts in dumps for x, _ in pts)
     cy = statistics.mean(y for _, pts in dumps for _, y in pts)
@@ -169,6 +173,10 @@ def main():
         res["particle_steps_per_s"] = n / win["loop_wall_s"]
         res["particle_steps_per_cpu_s"] = n / win["cpu_s"] if win["cpu_s"] else None
     res["loadavg_at_end"] = timing.get("loadavg_at_end")
+    res["other_processes_cpu_s"] = win.get("other_processes_cpu_s")
+    if win.get("wall_s"):
+        # mean number of cores busy with other work during the window (of 2)
+        res["other_processes_cores"] = win.get("other_processes_cpu_s", 0) / win["wall_s"]
     res.update({k: v for k, v in params.items() if k not in res})
     with open(os.path.join(case, "summary.json"), "w") as fo:
         json.dump(res, fo, indent=1)

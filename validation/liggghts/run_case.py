@@ -51,6 +51,14 @@ def tree_cpu(root):
     return total
 
 
+def machine_busy():
+    """Busy CPU seconds of the whole machine since boot (all cores, /proc/stat)."""
+    with open("/proc/stat") as f:
+        v = [int(x) for x in f.readline().split()[1:]]
+    idle = v[3] + v[4]
+    return (sum(v[:8]) - idle) / CLK
+
+
 def main():
     out, ranks = sys.argv[1], int(sys.argv[2])
     args = sys.argv[sys.argv.index("--") + 1:]
@@ -70,7 +78,9 @@ def main():
             scr.write(line)
             if line.startswith("MARK "):
                 name = line.split()[1]
-                marks[name] = {"wall": time.monotonic() - t0, "cpu": tree_cpu(p.pid)}
+                marks[name] = {"wall": time.monotonic() - t0, "cpu": tree_cpu(p.pid),
+                               "machine_busy": machine_busy(),
+                               "loadavg": open("/proc/loadavg").read().split()[:3]}
                 last_mark = name
                 scr.flush()
             m = re.match(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", line)
@@ -100,6 +110,9 @@ def main():
         res["window"] = {
             "wall_s": b["wall"] - a["wall"],
             "cpu_s": b["cpu"] - a["cpu"],
+            # CPU used by everything else on the machine during the window (other
+            # agents' compilers): a measure of the contention the run saw
+            "other_processes_cpu_s": (b["machine_busy"] - a["machine_busy"]) - (b["cpu"] - a["cpu"]),
             "loop_wall_s": meas[-1]["loop_wall_s"] if meas else None,
             "steps": meas[-1]["steps"] if meas else None,
             "atoms": meas[-1]["atoms"] if meas else None,

@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Reproduce the LIGGGHTS 3.8 runs of the thesis laboratory mill (see README.md).
+# Usage: ./run.sh [CASE ...]   (default: all cases; outputs in runs/CASE/, summary in
+#        results.json).  Cases: A_r1 A_r2 B_r1 B_r2 Bfull_r2 A_r1_rep A_r2_rep
+# Needs: Debian/Ubuntu with apt (root or sudo), python3 (standard library only).
+set -euo pipefail
+cd "$(dirname "$0")"
+
+if ! command -v liggghts >/dev/null 2>&1; then
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update
+  # liggghts 3.8.0 (Debian bookworm: 3.8.0+repack1-9+b2) and Open MPI
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y --no-install-recommends liggghts openmpi-bin
+fi
+
+mkdir -p runs
+python3 gen_meshes.py runs/meshes
+
+# Derived numbers (DOMAIN.md D9, D12), printed so they can be checked by eye.
+read RPM DT DTF < <(python3 - <<'PY'
+import math
+D, R, rho, nu = 0.350, 0.006075, 7800.0, 0.3
+nc = 42.3 / math.sqrt(D)                      # D9, critical speed, rpm
+def dt(E):                                     # 0.2 x Rayleigh time (D12) of a ball
+    G = E / (2 * (1 + nu))
+    return 0.2 * math.pi * R * math.sqrt(rho / G) / (0.1631 * nu + 0.8766)
+print(f"{0.75*nc:.4f} {dt(1e8):.4e} {dt(2.08e11):.4e}")
+PY
+)
+echo "75 % of critical: $RPM rpm; dt(E=1e8) = $DT s; dt(E=2.08e11) = $DTF s"
+
+EB=1e8                    # reduced ball modulus (Pa)
+EW=1.601e8                # wall modulus reduced by the same factor: 1e8 * 3.33e11/2.08e11
+EBF=2.08e11; EWF=3.33e11  # thesis moduli
+
+case_run () {  # name ranks lifters script Eball Ewall dt seed extra-vars...
+  local name=$1 ranks=$2 lifters=$3 script=$4 eb=$5 ew=$6 dt=$7 seed=$8; shift 8
+  local out=runs/$name
+  rm -rf "$out"; mkdir -p "$out/dump"
+  cat > "$out/params.json" <<JSON
+{"case": "$name", "lifters": $lifters, "script": "$script", "ranks": $ranks,
+ "E_ball_pa": $eb, "E_wall_pa": $ew, "dt_s": $dt, "seed": $seed, "rpm": $RPM,
+ "rolling_model": "cdt", "extra_vars": "$*"}
+JSON
+  echo "=== $name: $ranks rank(s), lifters=$lifters, $script, E=$eb/$ew, dt=$dt"
+  python3 run_case.py "$out" "$ranks" -- -in "$script" -log "$out/log.liggghts" \
+      -var out "$out" -var meshdir runs/meshes -var lifters "$lifters" \
+      -var Eball "$eb" -var Ewall "$ew" -var dt "$dt" -var seed "$seed" \
+      -var rpm "$RPM" "$@"
+  python3 post.py "$out" "$RPM"
+}
+
+soft () { case_run "$1" "$2" "$3" in.mill $EB $EW $DT "$4" -var nwarm 2 -var nmeas 5; }
+
+CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r2 A_r1_rep A_r2_rep"}
+for c in $CASES; do
+  case $c in
+    A_r1)     soft A_r1 1 1 10007 ;;
+    A_r2)     soft A_r2 2 1 10007 ;;
+    B_r1)     soft B_r1 1 0 10007 ;;
+    B_r2)     soft B_r2 2 0 10007 ;;
+    A_r1_rep) soft A_r1_rep 1 1 20011 ;;
+    A_r2_rep) soft A_r2_rep 2 1 20011 ;;
+    # full moduli, no lifters: settle + 2 soft revs, ramp, 0.5 rev full-E warm-up, 1 rev measured
+    Bfull_r2) case_run Bfull_r2 2 0 in.mill_stiff $EB $EW $DT 10007 -var nwarm 2 \
+                -var nwarmF 0.5 -var nmeas 1 -var EballF $EBF -var EwallF $EWF -var dtF $DTF ;;
+    *) echo "unknown case $c" >&2; exit 2 ;;
+  esac
+done
+python3 collect.py runs results.json
