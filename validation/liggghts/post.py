@@ -17,20 +17,23 @@ clockwise, angular velocity omega_z = -w, so the charge rises on the left):
              as seen from the front (so 90 = 12 o'clock, 180 = 9 o'clock, 270 = 6).
 
 Shoulder and toe (the definition another DEM must copy):
-  1. outer layer: balls whose centre is within 2 ball diameters of the shell,
-     r >= R - 2 d  (R = 0.175 m, d = 0.01215 m; r measured from the drum axis);
+  1. near-shell layer: balls whose centre is within 4 ball diameters of the shell,
+     r >= R - 4 d  (R = 0.175 m, d = 0.01215 m; r measured from the drum axis);
   2. histogram theta of those balls in 1-degree bins, summed over all dumps of the
      measurement window (every 20 ms);
-  3. plateau = mean bin count over 210..270 deg (inside the charge, below the shoulder);
+  3. plateau = mean bin count over 210..270 deg (inside the body of the charge);
      occupancy f(theta) = count / plateau;
   4. shoulder = scanning from 240 deg towards smaller angles (up the rising left side),
      the first angle where f falls below 0.5 (linear interpolation between bin centres);
      toe = scanning from 240 deg towards larger angles (past 6 o'clock towards the
      lower right), the first angle where f falls below 0.5.
-  So the shoulder is where the outer layer has half the density it has in the body
-  of the charge, i.e. where the balls leave the shell; the toe where they meet it.
-  Sensitivity to the threshold (0.25, 0.75) and the layer depth (1 d, 3 d) is also
-  reported.
+  Since the body of the charge fills the 4 d layer, f = 0.5 is where the bed next to
+  the shell is about 2 balls deep: the shoulder is where the bulk of the charge leaves
+  the shell and the toe where it meets it.  A single layer of balls carried higher up
+  (in the lifter pockets of variant A, f ~ 0.25 here) is deliberately not counted:
+  with a 2 d layer such a monolayer sits at f ~ 0.5 and makes the crossing arbitrary.
+  The same profile with 1 d..5 d layers and thresholds 0.25/0.5/0.75 is reported as
+  angle_sensitivity; depth1d_thr0.5 is where the outermost monolayer leaves the shell.
 
 Usage: post.py CASEDIR RPM [--lifters 0|1]   (writes CASEDIR/summary.json and
        CASEDIR/outer_layer_profile.csv)
@@ -44,6 +47,7 @@ import sys
 
 R = 0.175
 D_BALL = 0.01215
+LAYER_D = 4  # depth of the near-shell layer, in ball diameters
 
 
 def read_torque(path):
@@ -139,7 +143,7 @@ def main():
     }
     files = sorted(glob.glob(os.path.join(case, "dump", "pos.*.txt")))
     dumps = [read_dump(p) for p in files]
-    sh, toe, f, counts = angles(dumps, 2 * D_BALL, 0.5)
+    sh, toe, f, counts = angles(dumps, LAYER_D * D_BALL, 0.5)
     res["shoulder_deg"], res["toe_deg"] = sh, toe
     res["n_dumps"] = len(dumps)
     sens = {}
@@ -148,10 +152,13 @@ def main():
             s2, t2, _, _ = angles(dumps, depth_d * D_BALL, thr)
             sens[f"depth{depth_d}d_thr{thr}"] = {"shoulder_deg": s2, "toe_deg": t2}
     res["angle_sensitivity"] = sens
-    # mean occupancy of the 2 d layer over 115..145 deg: balls carried above the body of
-    # the charge (in the lifter pockets for variant A); near 0.5 it makes the 0.5
-    # crossing ill-defined, see README
+    # mean occupancy over 115..145 deg: balls carried above the body of the charge
+    # (a monolayer in the lifter pockets of variant A)
     res["occupancy_115_145"] = statistics.mean(f[115:145])
+    res["shoulder_outer_monolayer_deg"] = sens["depth1d_thr0.5"]["shoulder_deg"]
+    res["shoulder_toe_definition"] = ("layer r >= R - 4 d, 1 deg bins summed over dumps every 20 ms, "
+                                      "plateau = mean over 210-270 deg, f = 0.5 crossings scanning "
+                                      "from 240 deg down (shoulder) and up (toe)")
     # centre of mass of the charge (angle ccw from 3 o'clock, radius)
     cx = statistics.mean(x for _, pts in dumps for x, _ in pts)
     cy = statistics.mean(y for _, pts in dumps for _, y in pts)
@@ -159,6 +166,7 @@ def main():
     res["charge_com_r_m"] = math.hypot(cx, cy)
     res["balls"] = len(dumps[0][1]) if dumps else None
     with open(os.path.join(case, "outer_layer_profile.csv"), "w") as fo:
+        # the 4 d layer profile used for the angles
         fo.write("theta_deg_bin_start,count,occupancy\n")
         for b in range(360):
             fo.write(f"{b},{counts[b]},{f[b]:.4f}\n")

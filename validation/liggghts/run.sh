@@ -2,6 +2,8 @@
 # Reproduce the LIGGGHTS 3.8 runs of the thesis laboratory mill (see README.md).
 # Usage: ./run.sh [CASE ...]   (default: all cases; outputs in runs/CASE/, summary in
 #        results.json).  Cases: A_r1 A_r2 B_r1 B_r2 Bfull_r2 A_r1_rep A_r2_rep
+#        B_r1_rpm5489 (thesis critical speed), and the speed-tuning cases (not in the
+#        default set): tune_skin0.001 ... (variant A, 1 rank, skin in m), tune_A_r2_nz2
 # Needs: Debian/Ubuntu with apt (root or sudo), python3 (standard library only).
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -15,6 +17,7 @@ fi
 
 mkdir -p runs
 python3 gen_meshes.py runs/meshes
+python3 gen_meshes.py runs/meshes_nz2 --nz 2 >/dev/null  # shell/lifters cut at mid-length
 
 # Derived numbers (DOMAIN.md D9, D12), printed so they can be checked by eye.
 read RPM DT DTF < <(python3 - <<'PY'
@@ -39,20 +42,20 @@ case_run () {  # name ranks lifters script Eball Ewall dt seed extra-vars...
   rm -rf "$out"; mkdir -p "$out/dump"
   cat > "$out/params.json" <<JSON
 {"case": "$name", "lifters": $lifters, "script": "$script", "ranks": $ranks,
- "E_ball_pa": $eb, "E_wall_pa": $ew, "dt_s": $dt, "seed": $seed, "rpm": $RPM,
+ "E_ball_pa": $eb, "E_wall_pa": $ew, "dt_s": $dt, "seed": $seed, "rpm": ${RPM_CASE:-$RPM},
  "rolling_model": "cdt", "extra_vars": "$*"}
 JSON
   echo "=== $name: $ranks rank(s), lifters=$lifters, $script, E=$eb/$ew, dt=$dt"
   python3 run_case.py "$out" "$ranks" -- -in "$script" -log "$out/log.liggghts" \
-      -var out "$out" -var meshdir runs/meshes -var lifters "$lifters" \
+      -var out "$out" -var meshdir "${MESHDIR:-runs/meshes}" -var lifters "$lifters" \
       -var Eball "$eb" -var Ewall "$ew" -var dt "$dt" -var seed "$seed" \
-      -var rpm "$RPM" "$@"
-  python3 post.py "$out" "$RPM"
+      -var rpm "${RPM_CASE:-$RPM}" "$@"
+  python3 post.py "$out" "${RPM_CASE:-$RPM}"
 }
 
 soft () { case_run "$1" "$2" "$3" in.mill $EB $EW $DT "$4" -var nwarm 2 -var nmeas 5; }
 
-CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r2 A_r1_rep A_r2_rep"}
+CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r2 A_r1_rep A_r2_rep B_r1_rpm5489 tune_skin0.001 tune_skin0.003 tune_skin0.004 tune_skin0.006 tune_A_r2_nz2"}
 for c in $CASES; do
   case $c in
     A_r1)     soft A_r1 1 1 10007 ;;
@@ -64,6 +67,14 @@ for c in $CASES; do
     # full moduli, no lifters: settle + 2 soft revs, ramp, 0.5 rev full-E warm-up, 1 rev measured
     Bfull_r2) case_run Bfull_r2 2 0 in.mill_stiff $EB $EW $DT 10007 -var nwarm 2 \
                 -var nwarmF 0.5 -var nmeas 1 -var EballF $EBF -var EwallF $EWF -var dtF $DTF ;;
+    # 75 % of the thesis's critical speed 73.19 rpm (= 54.89 rpm) instead of D9's 71.50
+    B_r1_rpm5489) RPM_CASE=54.8925 soft B_r1_rpm5489 1 0 10007 ;;
+    # speed tuning: neighbour skin (default 0.002 m), and a mesh cut at mid-length so
+    # each of the 2 ranks owns half of the shell triangles
+    tune_skin*) case_run "$c" 1 1 in.mill $EB $EW $DT 10007 -var nwarm 1 -var nmeas 1 \
+                  -var skin "${c#tune_skin}" ;;
+    tune_A_r2_nz2) MESHDIR=runs/meshes_nz2 case_run "$c" 2 1 in.mill $EB $EW $DT 10007 \
+                  -var nwarm 1 -var nmeas 1 ;;
     *) echo "unknown case $c" >&2; exit 2 ;;
   esac
 done
