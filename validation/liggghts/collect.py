@@ -3,6 +3,7 @@
 import glob
 import json
 import os
+import shutil
 import sys
 
 runs, out = sys.argv[1], sys.argv[2]
@@ -18,6 +19,10 @@ for p in sorted(glob.glob(os.path.join(runs, "*", "summary.json"))):
     entry = {k: s.get(k) for k in KEYS}
     entry["details"] = {k: v for k, v in s.items() if k not in KEYS}
     res[s["case"]] = entry
+    # the 4 d near-shell occupancy profile, small, kept in git for comparison
+    os.makedirs("profiles", exist_ok=True)
+    shutil.copy(os.path.join(os.path.dirname(p), "outer_layer_profile.csv"),
+                os.path.join("profiles", s["case"] + ".csv"))
 doc = {
     "about": "LIGGGHTS 3.8.0 (Debian 3.8.0+repack1-9+b2) runs of the thesis laboratory mill; see README.md",
     "units": "SI; angles in degrees ccw from 3 o'clock seen from the front, drum turning clockwise",

@@ -181,6 +181,10 @@ def main():
         res["particle_steps_per_s"] = n / win["loop_wall_s"]
         res["particle_steps_per_cpu_s"] = n / win["cpu_s"] if win["cpu_s"] else None
     res["loadavg_at_end"] = timing.get("loadavg_at_end")
+    # the CPU window is taken at the MARK lines; it is trustworthy when the MARK-based
+    # wall time agrees with LIGGGHTS' own loop time (screen output not held back)
+    if win.get("wall_s") and win.get("loop_wall_s"):
+        res["cpu_window_consistent"] = abs(win["wall_s"] - win["loop_wall_s"]) < 0.02 * win["loop_wall_s"] + 0.5
     res["other_processes_cpu_s"] = win.get("other_processes_cpu_s")
     if win.get("wall_s"):
         # mean number of cores busy with other work during the window (of 2)

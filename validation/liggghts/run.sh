@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduce the LIGGGHTS 3.8 runs of the thesis laboratory mill (see README.md).
 # Usage: ./run.sh [CASE ...]   (default: all cases; outputs in runs/CASE/, summary in
-#        results.json).  Cases: A_r1 A_r2 B_r1 B_r2 Bfull_r2 A_r1_rep A_r2_rep
+#        results.json).  Cases: A_r1 A_r2 B_r1 B_r2 Bfull_r1 A_r1_rep A_r2_rep
 #        B_r1_rpm5489 (thesis critical speed), and the speed-tuning cases (not in the
 #        default set): tune_skin0.001 ... (variant A, 1 rank, skin in m), tune_A_r2_nz2
 # Needs: Debian/Ubuntu with apt (root or sudo), python3 (standard library only).
@@ -55,7 +55,7 @@ JSON
 
 soft () { case_run "$1" "$2" "$3" in.mill $EB $EW $DT "$4" -var nwarm 2 -var nmeas 5; }
 
-CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r2 A_r1_rep A_r2_rep B_r1_rpm5489 tune_skin0.001 tune_skin0.003 tune_skin0.004 tune_skin0.006 tune_A_r2_nz2"}
+CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r1 A_r1_rep A_r2_rep B_r1_rpm5489 tune_skin0.001 tune_skin0.003 tune_skin0.004 tune_skin0.006 tune_A_r2_nz2"}
 for c in $CASES; do
   case $c in
     A_r1)     soft A_r1 1 1 10007 ;;
@@ -64,9 +64,10 @@ for c in $CASES; do
     B_r2)     soft B_r2 2 0 10007 ;;
     A_r1_rep) soft A_r1_rep 1 1 20011 ;;
     A_r2_rep) soft A_r2_rep 2 1 20011 ;;
-    # full moduli, no lifters: settle + 2 soft revs, ramp, 0.5 rev full-E warm-up, 1 rev measured
-    Bfull_r2) case_run Bfull_r2 2 0 in.mill_stiff $EB $EW $DT 10007 -var nwarm 2 \
-                -var nwarmF 0.5 -var nmeas 1 -var EballF $EBF -var EwallF $EWF -var dtF $DTF ;;
+    # full moduli, no lifters: settle + 2 soft revs, ramp, 0.3 rev full-E warm-up, 1 rev
+    # measured; 1 rank (on a contended 2-core machine 2 ranks ran at ~90 steps/s)
+    Bfull_r1) case_run Bfull_r1 1 0 in.mill_stiff $EB $EW $DT 10007 -var nwarm 2 \
+                -var nwarmF 0.3 -var nmeas 1 -var EballF $EBF -var EwallF $EWF -var dtF $DTF ;;
     # 75 % of the thesis's critical speed 73.19 rpm (= 54.89 rpm) instead of D9's 71.50
     B_r1_rpm5489) RPM_CASE=54.8925 soft B_r1_rpm5489 1 0 10007 ;;
     # speed tuning: neighbour skin (default 0.002 m), and a mesh cut at mid-length so
@@ -79,3 +80,5 @@ for c in $CASES; do
   esac
 done
 python3 collect.py runs results.json
+# figures, if matplotlib is installed (optional)
+if python3 -c "import matplotlib" 2>/dev/null; then python3 plot.py runs figures; fi
