@@ -8,9 +8,10 @@ import sys
 
 runs, out = sys.argv[1], sys.argv[2]
 KEYS = ["power_w", "torque_nm", "torque_std_nm", "torque_sem_nm", "shoulder_deg", "toe_deg",
+        "shoulder_outer_monolayer_deg", "toe_outer_monolayer_deg",
         "balls", "dt_s", "simulated_s", "revolutions_measured", "steps", "wall_s", "loop_wall_s",
         "cpu_s", "particle_steps_per_s", "particle_steps_per_cpu_s", "ranks", "E_ball_pa",
-        "E_wall_pa", "rolling_model", "lifters", "rpm", "charge_com_deg", "other_processes_cores", "loadavg_at_end"]
+        "E_wall_pa", "rolling_model", "lifters", "rpm", "charge_com_deg", "torque_gravity_moment_nm", "other_processes_cores", "loadavg_at_end"]
 res = {}
 if os.path.exists(out):
     res = json.load(open(out)).get("cases", {})

@@ -115,7 +115,7 @@ def main():
              "lifters": [r[4] for r in rows]}
     timing = json.load(open(os.path.join(case, "timing.json")))
     params = json.load(open(os.path.join(case, "params.json")))
-    dt = params["dt_s"]
+    dt = params.get("dt_measure_s", params["dt_s"])  # the stiff case changes dt
     t_meas = (steps[-1] - steps[0] + (steps[1] - steps[0])) * dt if len(steps) > 1 else 0.0
     period = 60.0 / rpm
     # per-revolution means (complete revolutions only)
@@ -126,14 +126,25 @@ def main():
         per_rev.setdefault(k, []).append(v)
     n_per = max(len(v) for v in per_rev.values())
     rev_means = [statistics.mean(v) for k, v in sorted(per_rev.items()) if len(v) >= 0.95 * n_per]
+    # quarter-revolution means (for short windows; neighbouring quarters are correlated)
+    per_q = {}
+    for s_, v in zip(steps, tz):
+        k = int(((s_ * dt) - t0) / (period / 4) - 1e-9)
+        per_q.setdefault(k, []).append(v)
+    nq = max(len(v) for v in per_q.values())
+    q_means = [statistics.mean(v) for k, v in sorted(per_q.items()) if len(v) >= 0.95 * nq]
     T = statistics.mean(tz)
     res = {
         "torque_nm": T,
         "torque_std_nm": statistics.pstdev(tz),
         "torque_std_note": "standard deviation of the 5 ms window means of T_z",
         "torque_per_rev_nm": rev_means,
+        "torque_quarter_rev_nm": q_means,
         "torque_sem_nm": (statistics.stdev(rev_means) / math.sqrt(len(rev_means))
-                          if len(rev_means) > 1 else None),
+                          if len(rev_means) >= 3 else
+                          statistics.stdev(q_means) / math.sqrt(len(q_means))),
+        "torque_sem_note": ("standard error of the per-revolution means" if len(rev_means) >= 3 else
+                            "standard error of quarter-revolution means (fewer than 3 revolutions)"),
         "torque_parts_nm": {k: statistics.mean(v) for k, v in parts.items()},
         "power_w": T * w,
         "omega_rad_s": w,
@@ -156,6 +167,7 @@ def main():
     # (a monolayer in the lifter pockets of variant A)
     res["occupancy_115_145"] = statistics.mean(f[115:145])
     res["shoulder_outer_monolayer_deg"] = sens["depth1d_thr0.5"]["shoulder_deg"]
+    res["toe_outer_monolayer_deg"] = sens["depth1d_thr0.5"]["toe_deg"]
     res["shoulder_toe_definition"] = ("layer r >= R - 4 d, 1 deg bins summed over dumps every 20 ms, "
                                       "plateau = mean over 210-270 deg, f = 0.5 crossings scanning "
                                       "from 240 deg down (shoulder) and up (toe)")
@@ -164,6 +176,10 @@ def main():
     cy = statistics.mean(y for _, pts in dumps for _, y in pts)
     res["charge_com_deg"] = math.degrees(math.atan2(cy, cx)) % 360
     res["charge_com_r_m"] = math.hypot(cx, cy)
+    # independent check of the torque: in steady state the drum must hold up the
+    # gravity moment of the charge about the axis, M g (-x_com) (flying balls included)
+    m_ball = 7800.0 * math.pi / 6 * D_BALL ** 3
+    res["torque_gravity_moment_nm"] = -len(dumps[0][1]) * m_ball * 9.81 * cx
     res["balls"] = len(dumps[0][1]) if dumps else None
     with open(os.path.join(case, "outer_layer_profile.csv"), "w") as fo:
         # the 4 d layer profile used for the angles
@@ -190,6 +206,7 @@ def main():
         # mean number of cores busy with other work during the window (of 2)
         res["other_processes_cores"] = win.get("other_processes_cpu_s", 0) / win["wall_s"]
     res.update({k: v for k, v in params.items() if k not in res})
+    res["dt_s"] = dt  # the time step of the measurement window
     with open(os.path.join(case, "summary.json"), "w") as fo:
         json.dump(res, fo, indent=1)
     print(json.dumps({k: res[k] for k in ("power_w", "torque_nm", "torque_std_nm", "shoulder_deg",

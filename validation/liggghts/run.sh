@@ -42,7 +42,8 @@ case_run () {  # name ranks lifters script Eball Ewall dt seed extra-vars...
   rm -rf "$out"; mkdir -p "$out/dump"
   cat > "$out/params.json" <<JSON
 {"case": "$name", "lifters": $lifters, "script": "$script", "ranks": $ranks,
- "E_ball_pa": $eb, "E_wall_pa": $ew, "dt_s": $dt, "seed": $seed, "rpm": ${RPM_CASE:-$RPM},
+ "E_ball_pa": ${EB_MEAS:-$eb}, "E_wall_pa": ${EW_MEAS:-$ew}, "dt_s": ${DT_MEAS:-$dt},
+ "dt_settle_s": $dt, "E_ball_settle_pa": $eb, "seed": $seed, "rpm": ${RPM_CASE:-$RPM},
  "rolling_model": "cdt", "extra_vars": "$*"}
 JSON
   echo "=== $name: $ranks rank(s), lifters=$lifters, $script, E=$eb/$ew, dt=$dt"
@@ -55,7 +56,7 @@ JSON
 
 soft () { case_run "$1" "$2" "$3" in.mill $EB $EW $DT "$4" -var nwarm 2 -var nmeas 5; }
 
-CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r1 A_r1_rep A_r2_rep B_r1_rpm5489 tune_skin0.001 tune_skin0.003 tune_skin0.004 tune_skin0.006 tune_A_r2_nz2"}
+CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r1 A_r1_rep A_r2_rep B_r1_rpm5489 tune_skin0.001 tune_skin0.003 tune_skin0.004 tune_skin0.006 tune_A_r2_nz2 Bfull_r2_speed"}
 for c in $CASES; do
   case $c in
     A_r1)     soft A_r1 1 1 10007 ;;
@@ -66,8 +67,12 @@ for c in $CASES; do
     A_r2_rep) soft A_r2_rep 2 1 20011 ;;
     # full moduli, no lifters: settle + 2 soft revs, ramp, 0.3 rev full-E warm-up, 1 rev
     # measured; 1 rank (on a contended 2-core machine 2 ranks ran at ~90 steps/s)
-    Bfull_r1) case_run Bfull_r1 1 0 in.mill_stiff $EB $EW $DT 10007 -var nwarm 2 \
+    Bfull_r1) DT_MEAS=$DTF EB_MEAS=$EBF EW_MEAS=$EWF case_run Bfull_r1 1 0 in.mill_stiff $EB $EW $DT 10007 -var nwarm 2 \
                 -var nwarmF 0.3 -var nmeas 1 -var EballF $EBF -var EwallF $EWF -var dtF $DTF ;;
+    # speed only: full moduli on 2 ranks, a short window (0.15 rev) after a 0.05 rev warm-up
+    Bfull_r2_speed) DT_MEAS=$DTF EB_MEAS=$EBF EW_MEAS=$EWF case_run Bfull_r2_speed 2 0 in.mill_stiff \
+                $EB $EW $DT 10007 -var nwarm 2 -var nwarmF 0.05 -var nmeas 0.15 -var EballF $EBF \
+                -var EwallF $EWF -var dtF $DTF ;;
     # 75 % of the thesis's critical speed 73.19 rpm (= 54.89 rpm) instead of D9's 71.50
     B_r1_rpm5489) RPM_CASE=54.8925 soft B_r1_rpm5489 1 0 10007 ;;
     # speed tuning: neighbour skin (default 0.002 m), and a mesh cut at mid-length so
