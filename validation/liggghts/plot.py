@@ -23,6 +23,8 @@ def main():
     runs, out = sys.argv[1], sys.argv[2]
     os.makedirs(out, exist_ok=True)
     cases = [json.load(open(p)) for p in sorted(glob.glob(os.path.join(runs, "*", "summary.json")))]
+    # the speed-tuning runs repeat variant A; leave them out of the figures
+    cases = [s for s in cases if not s["case"].startswith(("tune_", "prio_"))]
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for s in cases:
         prof = os.path.join(runs, s["case"], "outer_layer_profile.csv")

@@ -44,7 +44,7 @@ case_run () {  # name ranks lifters script Eball Ewall dt seed extra-vars...
 {"case": "$name", "lifters": $lifters, "script": "$script", "ranks": $ranks,
  "E_ball_pa": ${EB_MEAS:-$eb}, "E_wall_pa": ${EW_MEAS:-$ew}, "dt_s": ${DT_MEAS:-$dt},
  "dt_settle_s": $dt, "E_ball_settle_pa": $eb, "seed": $seed, "rpm": ${RPM_CASE:-$RPM},
- "rolling_model": "cdt", "extra_vars": "$*"}
+ "rolling_model": "cdt", "nice": "${NICE:-0}", "extra_vars": "$*"}
 JSON
   echo "=== $name: $ranks rank(s), lifters=$lifters, $script, E=$eb/$ew, dt=$dt"
   python3 run_case.py "$out" "$ranks" -- -in "$script" -log "$out/log.liggghts" \
@@ -56,7 +56,7 @@ JSON
 
 soft () { case_run "$1" "$2" "$3" in.mill $EB $EW $DT "$4" -var nwarm 2 -var nmeas 5; }
 
-CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r1 A_r1_rep A_r2_rep B_r1_rpm5489 tune_skin0.001 tune_skin0.003 tune_skin0.004 tune_skin0.006 tune_A_r2_nz2 Bfull_r2_speed"}
+CASES=${*:-"A_r1 A_r2 B_r1 B_r2 Bfull_r1 A_r1_rep A_r2_rep B_r1_rpm5489 tune_skin0.001 tune_skin0.002 tune_skin0.003 tune_skin0.004 tune_skin0.006 tune_A_r2_nz2 Bfull_r2_speed prio_A_r1_skin0.002 prio_A_r1_skin0.004 prio_A_r2_skin0.004 prio_A_r2_nz2_skin0.004"}
 for c in $CASES; do
   case $c in
     A_r1)     soft A_r1 1 1 10007 ;;
@@ -69,6 +69,13 @@ for c in $CASES; do
     # measured; 1 rank (on a contended 2-core machine 2 ranks ran at ~90 steps/s)
     Bfull_r1) DT_MEAS=$DTF EB_MEAS=$EBF EW_MEAS=$EWF case_run Bfull_r1 1 0 in.mill_stiff $EB $EW $DT 10007 -var nwarm 2 \
                 -var nwarmF 0.3 -var nmeas 1 -var EballF $EBF -var EwallF $EWF -var dtF $DTF ;;
+    # speed only, at raised priority (nice -10, needs root) and the better skin 4 mm:
+    # variant A on 1 and 2 ranks, and 2 ranks with the shell cut at mid-length
+    prio_A_r1_skin0.002) NICE=-10 case_run "$c" 1 1 in.mill $EB $EW $DT 10007 -var nwarm 1 -var nmeas 2 -var skin 0.002 ;;
+    prio_A_r1_skin0.004) NICE=-10 case_run "$c" 1 1 in.mill $EB $EW $DT 10007 -var nwarm 1 -var nmeas 2 -var skin 0.004 ;;
+    prio_A_r2_skin0.004) NICE=-10 case_run "$c" 2 1 in.mill $EB $EW $DT 10007 -var nwarm 1 -var nmeas 2 -var skin 0.004 ;;
+    prio_A_r2_nz2_skin0.004) NICE=-10 MESHDIR=runs/meshes_nz2 case_run "$c" 2 1 in.mill $EB $EW $DT 10007 \
+                  -var nwarm 1 -var nmeas 2 -var skin 0.004 ;;
     # speed only: full moduli on 2 ranks, a short window (0.15 rev) after a 0.05 rev warm-up
     Bfull_r2_speed) DT_MEAS=$DTF EB_MEAS=$EBF EW_MEAS=$EWF case_run Bfull_r2_speed 2 0 in.mill_stiff \
                 $EB $EW $DT 10007 -var nwarm 2 -var nwarmF 0.05 -var nmeas 0.15 -var EballF $EBF \

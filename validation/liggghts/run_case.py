@@ -66,6 +66,10 @@ def main():
     cmd = ["stdbuf", "-oL", "liggghts"] + args
     if ranks > 1:
         cmd = ["mpirun", "--allow-run-as-root", "-np", str(ranks), "--bind-to", "none"] + cmd
+    if os.environ.get("NICE"):
+        # raised scheduling priority (root only) so that a short speed measurement is
+        # not descheduled by other work on the machine; recorded in timing.json
+        cmd = ["nice", "-n", os.environ["NICE"]] + cmd
     env = dict(os.environ, OMPI_MCA_rmaps_base_oversubscribe="1")
     t0 = time.monotonic()
     marks = {}
@@ -95,6 +99,7 @@ def main():
         "command": cmd,
         "returncode": rc,
         "ranks": ranks,
+        "nice": os.environ.get("NICE"),
         "total_wall_s": t_total,
         "total_cpu_s": ru.ru_utime + ru.ru_stime,
         "total_user_s": ru.ru_utime,
