@@ -1,3 +1,37 @@
 //! # Discrete-element simulation of the grinding media
 //!
-//! Placeholder: the engine lands with the DEM issue.
+//! A 3D soft-sphere DEM specialised for tumbling mills: steel balls in a rotating drum
+//! (cylindrical or polygonal shell, rectangular lifters, flat end walls or an axial
+//! periodic slice), with the thesis's contact model (DOMAIN.md section 8):
+//! Hertz-Mindlin no-slip with restitution damping (D11), Coulomb friction with a
+//! tangential spring history, and rolling resistance; the time step is a fraction of the
+//! Rayleigh time (D12); speeds are fractions of the critical speed (D9); fillings follow
+//! D10. It measures drive torque and power, the charge's shoulder and toe angles, and
+//! tracks every contact from first touch to separation for collision-energy spectra.
+//!
+//! Modules by concept (rapier-style: plain data, no globals, no I/O):
+//! - [`vec3`]: the 3-vector of the hot loops;
+//! - [`material`]: moduli, restitution damping ratio, Rayleigh time, Hertz duration;
+//! - [`geometry`]: the analytic drum (shell, lifters, end walls), critical speed;
+//! - [`contact`]: the Hertz-Mindlin force law and contact state;
+//! - [`events`]: contact events and the event-handler trait;
+//! - [`particles`]: structure-of-arrays ball storage;
+//! - [`neighbor`]: linked cells, Verlet lists, Morton re-sorting;
+//! - [`world`]: the time step (parallel, deterministic);
+//! - [`fill`]: ball sizes from a mass, count or filling, and overlap-free placement;
+//! - [`measure`]: torque/power statistics and the shoulder and toe angles;
+//! - [`config`]: the TOML case description and its validation;
+//! - [`run`]: settle, warm up and measure a case.
+
+pub mod config;
+pub mod contact;
+pub mod events;
+pub mod fill;
+pub mod geometry;
+pub mod material;
+pub mod measure;
+pub mod neighbor;
+pub mod particles;
+pub mod run;
+pub mod vec3;
+pub mod world;

@@ -1,0 +1,964 @@
+//! # The case file: a TOML description of a DEM mill run, and its validation
+//!
+//! ```toml
+//! title = "thesis rig, 39 kg, 75 % critical, no lifters"   # optional
+//!
+//! [drum]
+//! shape = "cylinder"          # or "polygon"
+//! diameter_m = 0.350          # cylinder; for a polygon: the equal-area circle's diameter
+//! # sides = 8                 # polygon only, >= 3
+//! # side_m = 0.13471          # polygon only, instead of diameter_m
+//! length_m = 0.355
+//! lifters = 6                 # optional, default 0
+//! lifter_height_m = 0.010
+//! lifter_width_m = 0.020
+//! periodic = false            # optional: an axial periodic slice without end walls
+//!
+//! [balls]
+//! diameter_m = 0.01215        # one size, or a distribution by mass:
+//! # sizes = [{ diameter_m = 0.038, mass_fraction = 0.3 }, ...]
+//! density = 7800.0            # kg/m^3
+//! youngs_modulus = 2.08e11    # Pa
+//! poisson = 0.3
+//! mass_kg = 39.0              # exactly one of mass_kg | count | filling (J of D10)
+//!
+//! [wall]                      # shell, lifters and end walls
+//! density = 1522.0
+//! youngs_modulus = 3.33e11
+//! poisson = 0.5
+//!
+//! [contact]
+//! restitution_ball_ball = 0.75
+//! restitution_ball_wall = 0.45
+//! friction_ball_ball = 0.5
+//! friction_ball_wall = 0.65
+//! rolling_ball_ball = 0.02
+//! rolling_ball_wall = 0.01
+//! rolling_model = "constant_torque"   # optional; or "elastic_plastic"
+//! # rolling_damping = 0.3             # elastic_plastic only (eta_r), default 0.3
+//! # rolling_lever = "particle"        # optional; or "effective" (LIGGGHTS cdt)
+//!
+//! [run]
+//! speed_fraction_critical = 0.75      # or rpm = 54.9 (exactly one)
+//! settle_s = 0.6                      # optional, default 0.6
+//! warmup_revolutions = 2.0            # optional, default 2
+//! revolutions = 3.0                   # optional, default 3
+//! dt_fraction_rayleigh = 0.2          # optional, default 0.2; or dt_s (exactly one)
+//! shear_modulus_scale = 1e-3          # optional, default 1 (no reduction)
+//! seed = 1                            # optional, default 1
+//! # skin_fraction = 0.25              # Verlet skin / largest ball diameter
+//! # sample_interval_s = 0.005         # time-series interval
+//! # steady_state_tolerance = 0.02     # extend warm-up until revolution means agree
+//! # max_warmup_revolutions = 10
+//! ```
+//!
+//! Unknown keys are rejected with their name. Every value is checked; errors name the key
+//! and the value ([`ConfigError`]). Physical properties have no defaults; numerical
+//! settings do, and each default says why.
+
+use super::contact::{ContactCoefficients, RollingLever, RollingModel};
+use super::fill::ChargeAmount;
+use super::geometry::{DrumGeometry, GeometryError};
+use super::material::{
+    effective_shear_modulus, effective_youngs_modulus, rayleigh_time_s, sphere_mass_kg, Material,
+};
+use serde::{Deserialize, Serialize};
+
+/// A configuration error, naming the key (as `table.key`) and the value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file is not valid TOML or has an unknown key or a wrong type.
+    #[error("{0}")]
+    Parse(String),
+    /// A required key is missing.
+    #[error("{key} is missing: {hint}")]
+    Missing {
+        /// `table.key`.
+        key: String,
+        /// What to write.
+        hint: String,
+    },
+    /// A value is out of range.
+    #[error("{key} = {value}: {reason}")]
+    Invalid {
+        /// `table.key`.
+        key: String,
+        /// The value as written.
+        value: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Keys that exclude each other are both present, or none of a required set.
+    #[error("{keys}: {reason}")]
+    Conflict {
+        /// The keys involved.
+        keys: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+fn invalid(key: &str, value: impl std::fmt::Display, reason: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid {
+        key: key.to_string(),
+        value: value.to_string(),
+        reason: reason.into(),
+    }
+}
+
+fn missing(key: &str, hint: &str) -> ConfigError {
+    ConfigError::Missing {
+        key: key.to_string(),
+        hint: hint.to_string(),
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CaseFile {
+    title: Option<String>,
+    drum: Option<DrumToml>,
+    balls: Option<BallsToml>,
+    wall: Option<WallToml>,
+    contact: Option<ContactToml>,
+    run: Option<RunToml>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DrumToml {
+    shape: Option<String>,
+    sides: Option<i64>,
+    diameter_m: Option<f64>,
+    side_m: Option<f64>,
+    length_m: Option<f64>,
+    lifters: Option<i64>,
+    lifter_height_m: Option<f64>,
+    lifter_width_m: Option<f64>,
+    periodic: Option<bool>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SizeToml {
+    diameter_m: Option<f64>,
+    mass_fraction: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BallsToml {
+    diameter_m: Option<f64>,
+    sizes: Option<Vec<SizeToml>>,
+    density: Option<f64>,
+    youngs_modulus: Option<f64>,
+    poisson: Option<f64>,
+    mass_kg: Option<f64>,
+    count: Option<i64>,
+    filling: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WallToml {
+    density: Option<f64>,
+    youngs_modulus: Option<f64>,
+    poisson: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ContactToml {
+    restitution_ball_ball: Option<f64>,
+    restitution_ball_wall: Option<f64>,
+    friction_ball_ball: Option<f64>,
+    friction_ball_wall: Option<f64>,
+    rolling_ball_ball: Option<f64>,
+    rolling_ball_wall: Option<f64>,
+    rolling_model: Option<String>,
+    rolling_damping: Option<f64>,
+    rolling_lever: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunToml {
+    speed_fraction_critical: Option<f64>,
+    rpm: Option<f64>,
+    settle_s: Option<f64>,
+    warmup_revolutions: Option<f64>,
+    revolutions: Option<f64>,
+    dt_fraction_rayleigh: Option<f64>,
+    dt_s: Option<f64>,
+    shear_modulus_scale: Option<f64>,
+    seed: Option<u64>,
+    skin_fraction: Option<f64>,
+    sample_interval_s: Option<f64>,
+    steady_state_tolerance: Option<f64>,
+    max_warmup_revolutions: Option<f64>,
+}
+
+/// Drum speed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Speed {
+    /// Fraction of the critical speed of D9.
+    FractionCritical(f64),
+    /// Revolutions per minute.
+    Rpm(f64),
+}
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeStep {
+    /// A fraction of the Rayleigh time (D12) of the smallest ball (after any modulus
+    /// reduction).
+    FractionRayleigh(f64),
+    /// A fixed step [s].
+    Seconds(f64),
+}
+
+/// A validated DEM case.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DemCase {
+    /// Free-text title.
+    pub title: Option<String>,
+    /// The drum.
+    pub geometry: DrumGeometry,
+    /// Ball size distribution: (diameter [m], mass fraction), fractions summing to 1.
+    pub sizes: Vec<(f64, f64)>,
+    /// How much charge.
+    pub amount: ChargeAmount,
+    /// Ball material as given (before modulus scaling).
+    pub ball: Material,
+    /// Wall material as given (before modulus scaling).
+    pub wall: Material,
+    /// Ball-ball coefficients.
+    pub ball_ball: ContactCoefficients,
+    /// Ball-wall coefficients (shell, lifters, end walls).
+    pub ball_wall: ContactCoefficients,
+    /// Rolling-resistance model.
+    pub rolling: RollingModel,
+    /// Constant-torque rolling lever between balls.
+    pub lever: RollingLever,
+    /// Drum speed.
+    pub speed: Speed,
+    /// Settling time with the drum at rest [s].
+    pub settle_s: f64,
+    /// Warm-up revolutions before measuring.
+    pub warmup_revolutions: f64,
+    /// Measured revolutions.
+    pub revolutions: f64,
+    /// Time-step rule.
+    pub time_step: TimeStep,
+    /// Factor on both Young's (and shear) moduli, in (0, 1].
+    pub shear_modulus_scale: f64,
+    /// Seed of the ball placement.
+    pub seed: u64,
+    /// Verlet skin as a fraction of the largest ball diameter.
+    pub skin_fraction: f64,
+    /// Time-series sampling interval [s].
+    pub sample_interval_s: f64,
+    /// Extend the warm-up until two successive revolution-mean torques agree within
+    /// this relative tolerance (`None`: fixed warm-up).
+    pub steady_state_tolerance: Option<f64>,
+    /// Upper bound of warm-up revolutions when extending it.
+    pub max_warmup_revolutions: f64,
+}
+
+/// Default settling time: 0.6 s lets balls dropped from the top of a 0.35 m drum land
+/// (0.27 s free fall) and come to rest (the LIGGGHTS reference case uses the same).
+pub const DEFAULT_SETTLE_S: f64 = 0.6;
+/// Default warm-up: two revolutions bring a lab mill's charge to its steady shape.
+pub const DEFAULT_WARMUP_REVOLUTIONS: f64 = 2.0;
+/// Default measured revolutions.
+pub const DEFAULT_REVOLUTIONS: f64 = 3.0;
+/// Default time step: 20 % of the Rayleigh time, the thesis's choice (DOMAIN.md §8).
+pub const DEFAULT_DT_FRACTION_RAYLEIGH: f64 = 0.2;
+/// Default skin: a quarter ball diameter keeps rebuilds to about one per 10-20 steps in
+/// a lab mill while the list stays short.
+pub const DEFAULT_SKIN_FRACTION: f64 = 0.25;
+/// Default time-series interval: 5 ms, the LIGGGHTS reference case's torque averaging.
+pub const DEFAULT_SAMPLE_INTERVAL_S: f64 = 0.005;
+/// Leapfrog is stable for omega dt < 2; we demand omega_max dt < 2 x this factor, a
+/// margin for the Hertz spring's growing stiffness and the damping.
+pub const STABILITY_SAFETY: f64 = 0.5;
+
+fn pos(key: &str, v: Option<f64>, hint: &str) -> Result<f64, ConfigError> {
+    let v = v.ok_or_else(|| missing(key, hint))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(invalid(key, v, "must be a positive number"));
+    }
+    Ok(v)
+}
+
+fn nonneg(key: &str, v: Option<f64>, default: Option<f64>, hint: &str) -> Result<f64, ConfigError> {
+    let v = match (v, default) {
+        (Some(v), _) => v,
+        (None, Some(d)) => d,
+        (None, None) => return Err(missing(key, hint)),
+    };
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(invalid(key, v, "must be zero or a positive number"));
+    }
+    Ok(v)
+}
+
+fn material(
+    table: &str,
+    density: Option<f64>,
+    e: Option<f64>,
+    nu: Option<f64>,
+) -> Result<Material, ConfigError> {
+    let density_kg_m3 = pos(&format!("{table}.density"), density, "density in kg/m^3")?;
+    let youngs_modulus_pa = pos(
+        &format!("{table}.youngs_modulus"),
+        e,
+        "Young's modulus in Pa",
+    )?;
+    let key = format!("{table}.poisson");
+    let poisson = nu.ok_or_else(|| missing(&key, "Poisson's ratio, e.g. 0.3"))?;
+    if !(poisson.is_finite() && poisson > -1.0 && poisson <= 0.5) {
+        return Err(invalid(
+            &key,
+            poisson,
+            "Poisson's ratio must lie in (-1, 0.5]",
+        ));
+    }
+    Ok(Material {
+        density_kg_m3,
+        youngs_modulus_pa,
+        poisson,
+    })
+}
+
+fn geometry_error(e: GeometryError) -> ConfigError {
+    match e {
+        GeometryError::NotPositive { what, value } => {
+            invalid(&format!("drum.{what}"), value, "must be a positive number")
+        }
+        GeometryError::TooFewSides(n) => {
+            invalid("drum.sides", n, "a polygon needs at least 3 sides")
+        }
+        GeometryError::LiftersTooTall { height, radius } => invalid(
+            "drum.lifter_height_m",
+            height,
+            format!("lifters must be lower than the shell's inscribed radius {radius} m"),
+        ),
+        GeometryError::LiftersTooWide {
+            width,
+            count,
+            reason,
+        } => invalid(
+            "drum.lifter_width_m",
+            width,
+            format!("{count} lifters of this width do not fit: {reason}"),
+        ),
+        GeometryError::LifterCount { count, sides } => invalid(
+            "drum.lifters",
+            count,
+            format!("lifters sit centred on faces, so the count must divide sides = {sides}"),
+        ),
+    }
+}
+
+impl DemCase {
+    /// Parses and validates a case from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<DemCase, ConfigError> {
+        let f: CaseFile = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let drum = f.drum.ok_or_else(|| missing("[drum]", "the drum table"))?;
+        let balls = f
+            .balls
+            .ok_or_else(|| missing("[balls]", "the balls table"))?;
+        let wall = f
+            .wall
+            .ok_or_else(|| missing("[wall]", "the wall material table"))?;
+        let contact = f
+            .contact
+            .ok_or_else(|| missing("[contact]", "the contact coefficients table"))?;
+        let run = f
+            .run
+            .ok_or_else(|| missing("[run]", "the run table (speed at least)"))?;
+
+        // drum
+        let length = pos("drum.length_m", drum.length_m, "internal length in m")?;
+        let shape = drum.shape.as_deref().unwrap_or("cylinder");
+        let mut geometry = match shape {
+            "cylinder" => {
+                if drum.sides.is_some() || drum.side_m.is_some() {
+                    return Err(ConfigError::Conflict {
+                        keys: "drum.sides, drum.side_m".into(),
+                        reason: "only a polygon drum has sides".into(),
+                    });
+                }
+                let d = pos("drum.diameter_m", drum.diameter_m, "internal diameter in m")?;
+                DrumGeometry::cylinder(d, length).map_err(geometry_error)?
+            }
+            "polygon" => {
+                let sides = drum
+                    .sides
+                    .ok_or_else(|| missing("drum.sides", "number of sides, >= 3"))?;
+                if sides < 3 {
+                    return Err(invalid(
+                        "drum.sides",
+                        sides,
+                        "a polygon needs at least 3 sides",
+                    ));
+                }
+                if sides > 64 {
+                    return Err(invalid(
+                        "drum.sides",
+                        sides,
+                        "more than 64 sides: use a cylinder",
+                    ));
+                }
+                match (drum.side_m, drum.diameter_m) {
+                    (Some(s), None) => {
+                        pos("drum.side_m", Some(s), "")?;
+                        DrumGeometry::polygon_from_side(sides as u32, s, length)
+                            .map_err(geometry_error)?
+                    }
+                    (None, Some(d)) => {
+                        pos("drum.diameter_m", Some(d), "")?;
+                        DrumGeometry::polygon_equal_area(sides as u32, d, length)
+                            .map_err(geometry_error)?
+                    }
+                    (Some(_), Some(_)) => {
+                        return Err(ConfigError::Conflict {
+                            keys: "drum.side_m, drum.diameter_m".into(),
+                            reason: "give the polygon's side or its equal-area diameter, not both"
+                                .into(),
+                        })
+                    }
+                    (None, None) => return Err(missing(
+                        "drum.side_m",
+                        "the polygon's side length in m, or diameter_m for the equal-area circle",
+                    )),
+                }
+            }
+            other => {
+                return Err(invalid(
+                    "drum.shape",
+                    format!("\"{other}\""),
+                    "must be \"cylinder\" or \"polygon\"",
+                ))
+            }
+        };
+        let lifters = drum.lifters.unwrap_or(0);
+        if lifters < 0 {
+            return Err(invalid(
+                "drum.lifters",
+                lifters,
+                "must be zero or a positive count",
+            ));
+        }
+        if lifters > 0 {
+            let h = pos(
+                "drum.lifter_height_m",
+                drum.lifter_height_m,
+                "lifter height in m",
+            )?;
+            let w = pos(
+                "drum.lifter_width_m",
+                drum.lifter_width_m,
+                "lifter width in m",
+            )?;
+            geometry = geometry
+                .with_lifters(lifters as u32, h, w)
+                .map_err(geometry_error)?;
+        } else if drum.lifter_height_m.is_some() || drum.lifter_width_m.is_some() {
+            return Err(ConfigError::Conflict {
+                keys: "drum.lifter_height_m, drum.lifter_width_m".into(),
+                reason: "lifter dimensions given but drum.lifters is 0 or missing".into(),
+            });
+        }
+        geometry = geometry.with_periodic(drum.periodic.unwrap_or(false));
+
+        // balls
+        let sizes: Vec<(f64, f64)> = match (balls.diameter_m, balls.sizes) {
+            (Some(d), None) => vec![(pos("balls.diameter_m", Some(d), "")?, 1.0)],
+            (None, Some(list)) => {
+                if list.is_empty() {
+                    return Err(invalid("balls.sizes", "[]", "needs at least one size"));
+                }
+                let mut v = Vec::new();
+                for (k, s) in list.iter().enumerate() {
+                    let d = pos(
+                        &format!("balls.sizes[{k}].diameter_m"),
+                        s.diameter_m,
+                        "ball diameter in m",
+                    )?;
+                    let f = pos(
+                        &format!("balls.sizes[{k}].mass_fraction"),
+                        s.mass_fraction,
+                        "mass fraction",
+                    )?;
+                    if v.iter().any(|&(e, _): &(f64, f64)| e == d) {
+                        return Err(invalid(
+                            &format!("balls.sizes[{k}].diameter_m"),
+                            d,
+                            "listed twice",
+                        ));
+                    }
+                    v.push((d, f));
+                }
+                let total: f64 = v.iter().map(|s| s.1).sum();
+                if (total - 1.0).abs() > 1e-6 {
+                    return Err(invalid(
+                        "balls.sizes",
+                        format!("mass fractions summing to {total}"),
+                        "must sum to 1",
+                    ));
+                }
+                v
+            }
+            (Some(_), Some(_)) => {
+                return Err(ConfigError::Conflict {
+                    keys: "balls.diameter_m, balls.sizes".into(),
+                    reason: "give one size or a distribution, not both".into(),
+                })
+            }
+            (None, None) => {
+                return Err(missing(
+                    "balls.diameter_m",
+                    "ball diameter in m (or balls.sizes)",
+                ))
+            }
+        };
+        let ball = material("balls", balls.density, balls.youngs_modulus, balls.poisson)?;
+        let amounts = [
+            balls.mass_kg.is_some(),
+            balls.count.is_some(),
+            balls.filling.is_some(),
+        ];
+        let amount = match amounts.iter().filter(|&&b| b).count() {
+            0 => {
+                return Err(ConfigError::Conflict {
+                    keys: "balls.mass_kg, balls.count, balls.filling".into(),
+                    reason: "give exactly one of them (none given)".into(),
+                })
+            }
+            1 => {
+                if let Some(m) = balls.mass_kg {
+                    ChargeAmount::MassKg(pos("balls.mass_kg", Some(m), "")?)
+                } else if let Some(c) = balls.count {
+                    if c <= 0 {
+                        return Err(invalid("balls.count", c, "must be a positive count"));
+                    }
+                    ChargeAmount::Count(c as usize)
+                } else {
+                    let j = pos("balls.filling", balls.filling, "")?;
+                    if j > 1.0 {
+                        return Err(invalid(
+                            "balls.filling",
+                            j,
+                            "above what fits: J = 1 is a bed of porosity 0.4 filling the whole mill",
+                        ));
+                    }
+                    ChargeAmount::Filling(j)
+                }
+            }
+            _ => {
+                return Err(ConfigError::Conflict {
+                    keys: "balls.mass_kg, balls.count, balls.filling".into(),
+                    reason: "give exactly one of them".into(),
+                })
+            }
+        };
+        let d_max = sizes.iter().map(|s| s.0).fold(0.0, f64::max);
+        if d_max >= geometry.inscribed_radius_m() {
+            return Err(invalid(
+                "balls.diameter_m",
+                d_max,
+                format!(
+                    "balls must be smaller than the drum's radius {} m",
+                    geometry.inscribed_radius_m()
+                ),
+            ));
+        }
+        if !geometry.periodic && d_max >= geometry.length_m {
+            return Err(invalid(
+                "drum.length_m",
+                geometry.length_m,
+                "shorter than a ball",
+            ));
+        }
+
+        let wall = material("wall", wall.density, wall.youngs_modulus, wall.poisson)?;
+
+        // contact
+        let rest = |key: &str, v: Option<f64>| -> Result<f64, ConfigError> {
+            let v = v.ok_or_else(|| missing(key, "coefficient of restitution in (0, 1]"))?;
+            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                return Err(invalid(
+                    key,
+                    v,
+                    "a coefficient of restitution must lie in (0, 1]",
+                ));
+            }
+            Ok(v)
+        };
+        let ball_ball = ContactCoefficients {
+            restitution: rest(
+                "contact.restitution_ball_ball",
+                contact.restitution_ball_ball,
+            )?,
+            friction: nonneg(
+                "contact.friction_ball_ball",
+                contact.friction_ball_ball,
+                None,
+                "Coulomb friction coefficient",
+            )?,
+            rolling: nonneg(
+                "contact.rolling_ball_ball",
+                contact.rolling_ball_ball,
+                None,
+                "rolling friction coefficient",
+            )?,
+        };
+        let ball_wall = ContactCoefficients {
+            restitution: rest(
+                "contact.restitution_ball_wall",
+                contact.restitution_ball_wall,
+            )?,
+            friction: nonneg(
+                "contact.friction_ball_wall",
+                contact.friction_ball_wall,
+                None,
+                "Coulomb friction coefficient",
+            )?,
+            rolling: nonneg(
+                "contact.rolling_ball_wall",
+                contact.rolling_ball_wall,
+                None,
+                "rolling friction coefficient",
+            )?,
+        };
+        let rolling = match contact
+            .rolling_model
+            .as_deref()
+            .unwrap_or("constant_torque")
+        {
+            "constant_torque" => {
+                if contact.rolling_damping.is_some() {
+                    return Err(ConfigError::Conflict {
+                        keys: "contact.rolling_damping".into(),
+                        reason: "only the elastic_plastic rolling model has a damping ratio".into(),
+                    });
+                }
+                RollingModel::ConstantTorque
+            }
+            "elastic_plastic" => RollingModel::ElasticPlastic {
+                damping: nonneg(
+                    "contact.rolling_damping",
+                    contact.rolling_damping,
+                    Some(0.3),
+                    "",
+                )?,
+            },
+            other => {
+                return Err(invalid(
+                    "contact.rolling_model",
+                    format!("\"{other}\""),
+                    "must be \"constant_torque\" or \"elastic_plastic\"",
+                ))
+            }
+        };
+        let lever = match contact.rolling_lever.as_deref().unwrap_or("particle") {
+            "particle" => RollingLever::Particle,
+            "effective" => RollingLever::Effective,
+            other => {
+                return Err(invalid(
+                    "contact.rolling_lever",
+                    format!("\"{other}\""),
+                    "must be \"particle\" (EDEM) or \"effective\" (LIGGGHTS)",
+                ))
+            }
+        };
+
+        // run
+        let speed = match (run.speed_fraction_critical, run.rpm) {
+            (Some(f), None) => {
+                let f = pos("run.speed_fraction_critical", Some(f), "")?;
+                if f > 3.0 {
+                    return Err(invalid(
+                        "run.speed_fraction_critical",
+                        f,
+                        "is a fraction (0.75 = 75 %), not a percentage",
+                    ));
+                }
+                Speed::FractionCritical(f)
+            }
+            (None, Some(r)) => Speed::Rpm(pos("run.rpm", Some(r), "")?),
+            (Some(_), Some(_)) => {
+                return Err(ConfigError::Conflict {
+                    keys: "run.speed_fraction_critical, run.rpm".into(),
+                    reason: "give the speed once".into(),
+                })
+            }
+            (None, None) => {
+                return Err(missing(
+                    "run.speed_fraction_critical",
+                    "drum speed as a fraction of critical (D9), or run.rpm",
+                ))
+            }
+        };
+        let time_step = match (run.dt_fraction_rayleigh, run.dt_s) {
+            (Some(_), Some(_)) => {
+                return Err(ConfigError::Conflict {
+                    keys: "run.dt_fraction_rayleigh, run.dt_s".into(),
+                    reason: "give the time step once".into(),
+                })
+            }
+            (None, Some(dt)) => TimeStep::Seconds(pos("run.dt_s", Some(dt), "")?),
+            (f, None) => {
+                let f = f.unwrap_or(DEFAULT_DT_FRACTION_RAYLEIGH);
+                if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+                    return Err(invalid(
+                        "run.dt_fraction_rayleigh",
+                        f,
+                        "must lie in (0, 1]: explicit DEM steps are a fraction of the Rayleigh time",
+                    ));
+                }
+                TimeStep::FractionRayleigh(f)
+            }
+        };
+        let shear_modulus_scale = run.shear_modulus_scale.unwrap_or(1.0);
+        if !(shear_modulus_scale.is_finite()
+            && shear_modulus_scale > 0.0
+            && shear_modulus_scale <= 1.0)
+        {
+            return Err(invalid(
+                "run.shear_modulus_scale",
+                shear_modulus_scale,
+                "must lie in (0, 1]",
+            ));
+        }
+        let skin_fraction = run.skin_fraction.unwrap_or(DEFAULT_SKIN_FRACTION);
+        if !(skin_fraction.is_finite() && skin_fraction > 0.0 && skin_fraction <= 2.0) {
+            return Err(invalid(
+                "run.skin_fraction",
+                skin_fraction,
+                "must lie in (0, 2]",
+            ));
+        }
+        let steady_state_tolerance = match run.steady_state_tolerance {
+            None => None,
+            Some(t) => Some(pos("run.steady_state_tolerance", Some(t), "")?),
+        };
+        let case = DemCase {
+            title: f.title,
+            geometry,
+            sizes,
+            amount,
+            ball,
+            wall,
+            ball_ball,
+            ball_wall,
+            rolling,
+            lever,
+            speed,
+            settle_s: nonneg("run.settle_s", run.settle_s, Some(DEFAULT_SETTLE_S), "")?,
+            warmup_revolutions: nonneg(
+                "run.warmup_revolutions",
+                run.warmup_revolutions,
+                Some(DEFAULT_WARMUP_REVOLUTIONS),
+                "",
+            )?,
+            revolutions: pos(
+                "run.revolutions",
+                Some(run.revolutions.unwrap_or(DEFAULT_REVOLUTIONS)),
+                "",
+            )?,
+            time_step,
+            shear_modulus_scale,
+            seed: run.seed.unwrap_or(1),
+            skin_fraction,
+            sample_interval_s: pos(
+                "run.sample_interval_s",
+                Some(run.sample_interval_s.unwrap_or(DEFAULT_SAMPLE_INTERVAL_S)),
+                "",
+            )?,
+            steady_state_tolerance,
+            max_warmup_revolutions: pos(
+                "run.max_warmup_revolutions",
+                Some(run.max_warmup_revolutions.unwrap_or(10.0)),
+                "",
+            )?,
+        };
+        if case.geometry.periodic {
+            let need = 3.0 * d_max * (1.0 + case.skin_fraction);
+            if case.geometry.length_m < need {
+                return Err(invalid(
+                    "drum.length_m",
+                    case.geometry.length_m,
+                    format!(
+                        "a periodic slice must be at least 3 neighbour cells long ({need:.4} m)"
+                    ),
+                ));
+            }
+        }
+        case.time_step_s()?;
+        Ok(case)
+    }
+
+    /// Ball material after modulus scaling.
+    pub fn ball_material(&self) -> Material {
+        self.ball.with_modulus_scale(self.shear_modulus_scale)
+    }
+
+    /// Wall material after modulus scaling.
+    pub fn wall_material(&self) -> Material {
+        self.wall.with_modulus_scale(self.shear_modulus_scale)
+    }
+
+    /// Drum speed [rpm].
+    pub fn rpm(&self) -> f64 {
+        match self.speed {
+            Speed::Rpm(r) => r,
+            Speed::FractionCritical(f) => f * self.geometry.critical_speed_rpm(),
+        }
+    }
+
+    /// Rayleigh time (D12) of the smallest ball, after modulus scaling [s].
+    pub fn rayleigh_time_s(&self) -> f64 {
+        let d_min = self.sizes.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
+        rayleigh_time_s(d_min / 2.0, &self.ball_material())
+    }
+
+    /// Largest normal impact speed to expect [m/s]: the shell speed plus a free fall
+    /// across the drum, omega R + sqrt(2 g D).
+    pub fn max_impact_speed_m_s(&self) -> f64 {
+        let r = self.geometry.circumscribed_radius_m();
+        self.rpm() * std::f64::consts::PI / 30.0 * r + (2.0 * 9.81 * 2.0 * r).sqrt()
+    }
+
+    /// The stiffest contact's leapfrog stability limit 2 / omega_max [s], and which
+    /// contact it is. omega_max is the larger of the normal and tangential (rolling
+    /// sphere, effective mass 2/7 m*) contact frequencies at the overlap of a Hertz
+    /// impact at [`DemCase::max_impact_speed_m_s`], over all ball sizes and the wall.
+    pub fn stability_limit_s(&self) -> (f64, String) {
+        let v = self.max_impact_speed_m_s();
+        let b = self.ball_material();
+        let w = self.wall_material();
+        let pairs = [
+            (
+                effective_youngs_modulus(&b, &b),
+                effective_shear_modulus(&b, &b),
+                false,
+            ),
+            (
+                effective_youngs_modulus(&b, &w),
+                effective_shear_modulus(&b, &w),
+                true,
+            ),
+        ];
+        let mut best = (f64::INFINITY, String::new());
+        for &(d, _) in &self.sizes {
+            let m = sphere_mass_kg(d, b.density_kg_m3);
+            for &(e, g, wall) in &pairs {
+                let (r_eff, m_eff) = if wall {
+                    (d / 2.0, m)
+                } else {
+                    (d / 4.0, m / 2.0)
+                };
+                // peak overlap of a Hertz impact: d_max = (15 m* v^2 / (16 E* sqrt R*))^(2/5)
+                let dmax = (15.0 * m_eff * v * v / (16.0 * e * r_eff.sqrt())).powf(0.4);
+                let sn = 2.0 * e * (r_eff * dmax).sqrt();
+                let st = 8.0 * g * (r_eff * dmax).sqrt();
+                let w2 = (sn / m_eff).max(3.5 * st / m_eff);
+                let limit = 2.0 / w2.sqrt();
+                if limit < best.0 {
+                    best = (
+                        limit,
+                        format!(
+                            "{} contact of {d} m balls at {v:.2} m/s",
+                            if wall { "ball-wall" } else { "ball-ball" }
+                        ),
+                    );
+                }
+            }
+        }
+        best
+    }
+
+    /// The time step [s], checked for stability.
+    pub fn time_step_s(&self) -> Result<f64, ConfigError> {
+        let (dt, key, value) = match self.time_step {
+            TimeStep::Seconds(dt) => (dt, "run.dt_s", dt),
+            TimeStep::FractionRayleigh(f) => {
+                (f * self.rayleigh_time_s(), "run.dt_fraction_rayleigh", f)
+            }
+        };
+        let (limit, what) = self.stability_limit_s();
+        if dt > STABILITY_SAFETY * limit {
+            return Err(invalid(
+                key,
+                value,
+                format!(
+                    "the time step {dt:.3e} s is unstable: the stiffest contact ({what}) needs dt < {:.3e} s \
+                     ({STABILITY_SAFETY} x 2/omega_max), i.e. dt_fraction_rayleigh < {:.3}",
+                    STABILITY_SAFETY * limit,
+                    STABILITY_SAFETY * limit / self.rayleigh_time_s()
+                ),
+            ));
+        }
+        Ok(dt)
+    }
+
+    /// Verlet skin [m].
+    pub fn skin_m(&self) -> f64 {
+        self.skin_fraction * self.sizes.iter().map(|s| s.0).fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) const THESIS: &str = r#"
+[drum]
+diameter_m = 0.35
+length_m = 0.355
+[balls]
+diameter_m = 0.01215
+density = 7800.0
+youngs_modulus = 2.08e11
+poisson = 0.3
+mass_kg = 39.0
+[wall]
+density = 1522.0
+youngs_modulus = 3.33e11
+poisson = 0.5
+[contact]
+restitution_ball_ball = 0.75
+restitution_ball_wall = 0.45
+friction_ball_ball = 0.5
+friction_ball_wall = 0.65
+rolling_ball_ball = 0.02
+rolling_ball_wall = 0.01
+[run]
+speed_fraction_critical = 0.75
+shear_modulus_scale = 1e-3
+"#;
+
+    #[test]
+    fn thesis_case_parses_with_defaults() {
+        let c = DemCase::from_toml_str(THESIS).unwrap();
+        assert_eq!(c.sizes, vec![(0.01215, 1.0)]);
+        assert_eq!(c.time_step, TimeStep::FractionRayleigh(0.2));
+        assert!((c.rpm() - 0.75 * 42.3 / 0.35f64.sqrt()).abs() < 1e-9);
+        let dt = c.time_step_s().unwrap();
+        assert!((dt - 0.2 * c.rayleigh_time_s()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn stability_limit_is_a_few_rayleigh_times() {
+        let c = DemCase::from_toml_str(THESIS).unwrap();
+        let (limit, what) = c.stability_limit_s();
+        let r = limit / c.rayleigh_time_s();
+        assert!(r > 0.5 && r < 5.0, "{r} {what}");
+    }
+}

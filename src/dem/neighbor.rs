@@ -1,0 +1,637 @@
+//! # Neighbour search: linked cells, Verlet lists with a skin, cell-ordered balls
+//!
+//! Balls are binned into a uniform grid of cubic-ish cells no smaller than the largest
+//! contact distance plus a skin (2 R_max + skin). A half Verlet list (pairs i < j whose
+//! gap is below the skin) is built from the 27 surrounding cells and reused until some
+//! ball has moved more than half the skin, so no contact can be missed in between.
+//!
+//! For cache locality, balls are periodically re-sorted in Morton (Z-curve) order of
+//! their cells: neighbours in space are then neighbours in memory.
+//!
+//! The list is cut into fixed chunks of [`CHUNK`] consecutive balls. Each chunk owns the
+//! pairs whose first ball it holds, with their persistent contact states, and the
+//! per-pair force buffers, so the pair loop runs chunk-parallel with no shared writes.
+//! A transposed index ([`NeighborList::rev`]) lets each ball gather the forces of the
+//! pairs where it is the second ball. Since chunks are fixed by ball index, not by
+//! thread, results are bit-identical for any number of threads.
+//!
+//! Contact states survive list rebuilds and re-sorting: before a rebuild, every touching
+//! pair's state is carried over by the pair's new indices (springs reversed if the two
+//! balls swapped roles).
+
+use super::contact::ContactState;
+use super::events::ContactEvent;
+use super::particles::{Body, Particles};
+use super::vec3::Vec3;
+use rayon::prelude::*;
+
+/// Balls per chunk of the parallel loops.
+pub const CHUNK: usize = 256;
+
+/// A uniform cell grid over the drum's bounding box.
+#[derive(Clone, Debug)]
+pub struct CellGrid {
+    origin: Vec3,
+    inv_size: Vec3,
+    dims: [usize; 3],
+    periodic_z: bool,
+    /// Morton rank of each cell (by linear index).
+    rank: Vec<u32>,
+}
+
+/// A ball outside the grid: it left the drum (usually an unstable time step).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("ball {id} left the drum at x = {x:.4} m, y = {y:.4} m, z = {z:.4} m (time step too large or a wall overlap too deep)")]
+pub struct BallEscaped {
+    /// Persistent ball id.
+    pub id: u32,
+    /// Position x [m].
+    pub x: f64,
+    /// Position y [m].
+    pub y: f64,
+    /// Position z [m].
+    pub z: f64,
+}
+
+fn spread_bits(mut v: u64) -> u64 {
+    // 21 bits -> every third bit
+    v &= 0x1f_ffff;
+    v = (v | (v << 32)) & 0x1f00000000ffff;
+    v = (v | (v << 16)) & 0x1f0000ff0000ff;
+    v = (v | (v << 8)) & 0x100f00f00f00f00f;
+    v = (v | (v << 4)) & 0x10c30c30c30c30c3;
+    v = (v | (v << 2)) & 0x1249249249249249;
+    v
+}
+
+impl CellGrid {
+    /// A grid covering [lo, hi] with cells of edge at least `min_cell` [m]. With
+    /// `periodic_z` the z range must be exactly the periodic length, from lo.z = 0.
+    pub fn new(lo: Vec3, hi: Vec3, min_cell: f64, periodic_z: bool) -> CellGrid {
+        let ext = hi - lo;
+        let n = |e: f64| ((e / min_cell).floor() as usize).max(1);
+        let dims = [n(ext.x), n(ext.y), n(ext.z)];
+        let inv_size = Vec3::new(
+            dims[0] as f64 / ext.x,
+            dims[1] as f64 / ext.y,
+            dims[2] as f64 / ext.z,
+        );
+        let total = dims[0] * dims[1] * dims[2];
+        let mut codes: Vec<(u64, u32)> = (0..total)
+            .map(|c| {
+                let cx = c % dims[0];
+                let cy = (c / dims[0]) % dims[1];
+                let cz = c / (dims[0] * dims[1]);
+                let m = spread_bits(cx as u64)
+                    | (spread_bits(cy as u64) << 1)
+                    | (spread_bits(cz as u64) << 2);
+                (m, c as u32)
+            })
+            .collect();
+        codes.sort_unstable();
+        let mut rank = vec![0u32; total];
+        for (r, &(_, c)) in codes.iter().enumerate() {
+            rank[c as usize] = r as u32;
+        }
+        CellGrid {
+            origin: lo,
+            inv_size,
+            dims,
+            periodic_z,
+            rank,
+        }
+    }
+
+    /// Number of cells along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// Total number of cells.
+    pub fn len(&self) -> usize {
+        self.rank.len()
+    }
+
+    /// True for an empty grid (never, in practice).
+    pub fn is_empty(&self) -> bool {
+        self.rank.is_empty()
+    }
+
+    #[inline(always)]
+    fn coords(&self, p: Vec3) -> Option<[usize; 3]> {
+        let f = [
+            (p.x - self.origin.x) * self.inv_size.x,
+            (p.y - self.origin.y) * self.inv_size.y,
+            (p.z - self.origin.z) * self.inv_size.z,
+        ];
+        let mut c = [0usize; 3];
+        for k in 0..3 {
+            // NaN fails both comparisons and is rejected here
+            if !(f[k] >= 0.0 && f[k] < self.dims[k] as f64) {
+                if k == 2 && self.periodic_z && f[k].is_finite() {
+                    let d = self.dims[2] as f64;
+                    c[2] = (f[2].rem_euclid(d) as usize).min(self.dims[2] - 1);
+                    continue;
+                }
+                return None;
+            }
+            c[k] = f[k] as usize;
+        }
+        Some(c)
+    }
+
+    /// Linear cell index of a point, or `None` outside the grid.
+    #[inline(always)]
+    pub fn cell(&self, p: Vec3) -> Option<usize> {
+        self.coords(p)
+            .map(|c| (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0])
+    }
+
+    /// Calls `f` with the linear index of every cell in the 3x3x3 block around cell
+    /// coordinates `c` (each cell once; z wraps for a periodic grid).
+    #[inline(always)]
+    fn for_each_neighbour_cell(&self, c: [usize; 3], mut f: impl FnMut(usize)) {
+        let [nx, ny, nz] = self.dims;
+        let zr: [Option<usize>; 3] = if self.periodic_z && nz >= 3 {
+            [
+                Some((c[2] + nz - 1) % nz),
+                Some(c[2]),
+                Some((c[2] + 1) % nz),
+            ]
+        } else {
+            [
+                c[2].checked_sub(1),
+                Some(c[2]),
+                if c[2] + 1 < nz { Some(c[2] + 1) } else { None },
+            ]
+        };
+        for z in zr.into_iter().flatten() {
+            for y in c[1].saturating_sub(1)..(c[1] + 2).min(ny) {
+                for x in c[0].saturating_sub(1)..(c[0] + 2).min(nx) {
+                    f((z * ny + y) * nx + x);
+                }
+            }
+        }
+    }
+}
+
+/// The pairs whose first ball lies in one chunk of [`CHUNK`] balls, with their contact
+/// states and force buffers.
+#[derive(Clone, Debug, Default)]
+pub struct PairChunk {
+    /// Index of the chunk's first ball.
+    pub first: usize,
+    /// Number of balls in the chunk.
+    pub count: usize,
+    /// Pairs of ball `first + k` are `start[k]..start[k + 1]`.
+    pub start: Vec<u32>,
+    /// Second ball of each pair (always greater than the first).
+    pub j: Vec<u32>,
+    /// Persistent contact state of each pair.
+    pub state: Vec<ContactState>,
+    /// Force on the second ball of each pair, from the last force evaluation [N].
+    pub out_f: Vec<Vec3>,
+    /// Torque on the second ball of each pair [N m].
+    pub out_t: Vec<Vec3>,
+    /// Sum of pair forces on each of the chunk's own balls as first ball [N].
+    pub own_f: Vec<Vec3>,
+    /// Sum of pair torques on each of the chunk's own balls as first ball [N m].
+    pub own_t: Vec<Vec3>,
+    /// Ball-ball contact events that ended during the last step.
+    pub events: Vec<ContactEvent>,
+    /// Number of touching pairs at the last force evaluation.
+    pub touching: usize,
+}
+
+/// A touching contact carried across a rebuild: the second ball's new index and state.
+#[derive(Clone, Copy, Debug)]
+struct Carried {
+    hi: u32,
+    state: ContactState,
+}
+
+/// The Verlet neighbour list.
+#[derive(Clone, Debug)]
+pub struct NeighborList {
+    /// The chunks, in ball order.
+    pub chunks: Vec<PairChunk>,
+    /// Pairs where ball i is second: `rev[rev_start[i]..rev_start[i + 1]]`, each as
+    /// (chunk, pair index within the chunk).
+    pub rev_start: Vec<u32>,
+    /// See `rev_start`.
+    pub rev: Vec<(u32, u32)>,
+    /// Ball positions at the last rebuild [m].
+    pub x_build: Vec<Vec3>,
+    /// Skin: extra gap below which pairs are listed [m].
+    pub skin: f64,
+    /// Number of rebuilds so far.
+    pub rebuilds: u64,
+    /// Number of re-sorts so far.
+    pub sorts: u64,
+    grid: CellGrid,
+    periodic_len: Option<f64>,
+    cell_of: Vec<u32>,
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    carry_start: Vec<u32>,
+    carry: Vec<Carried>,
+}
+
+/// Contacts that were touching before a rebuild but are no longer listed (they
+/// separated during the step that triggered the rebuild): (first index, second index,
+/// state), with new indices.
+pub type LostContacts = Vec<(u32, u32, ContactState)>;
+
+impl NeighborList {
+    /// An empty list over `grid` with the given skin [m]; `periodic_len` is the axial
+    /// period for a periodic slice.
+    pub fn new(grid: CellGrid, skin: f64, periodic_len: Option<f64>) -> NeighborList {
+        NeighborList {
+            chunks: Vec::new(),
+            rev_start: Vec::new(),
+            rev: Vec::new(),
+            x_build: Vec::new(),
+            skin,
+            rebuilds: 0,
+            sorts: 0,
+            grid,
+            periodic_len,
+            cell_of: Vec::new(),
+            cell_start: Vec::new(),
+            cell_items: Vec::new(),
+            carry_start: Vec::new(),
+            carry: Vec::new(),
+        }
+    }
+
+    /// The cell grid.
+    pub fn grid(&self) -> &CellGrid {
+        &self.grid
+    }
+
+    /// Number of listed pairs.
+    pub fn pairs(&self) -> usize {
+        self.chunks.iter().map(|c| c.j.len()).sum()
+    }
+
+    /// Number of touching pairs at the last force evaluation.
+    pub fn touching(&self) -> usize {
+        self.chunks.iter().map(|c| c.touching).sum()
+    }
+
+    /// True when some ball has moved more than half the skin since the last rebuild
+    /// (`max_disp2` is the largest squared displacement) or the list was never built.
+    pub fn needs_rebuild(&self, max_disp2: f64) -> bool {
+        self.x_build.is_empty() || 4.0 * max_disp2 > self.skin * self.skin
+    }
+
+    fn bin(&mut self, p: &Particles) -> Result<(), BallEscaped> {
+        let n = p.len();
+        let ncell = self.grid.len();
+        self.cell_of.resize(n, 0);
+        for (i, b) in p.body.iter().enumerate() {
+            match self.grid.cell(b.x) {
+                Some(c) => self.cell_of[i] = c as u32,
+                None => {
+                    return Err(BallEscaped {
+                        id: p.props[i].id,
+                        x: b.x.x,
+                        y: b.x.y,
+                        z: b.x.z,
+                    })
+                }
+            }
+        }
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.resize(n, 0);
+        let mut fill = self.cell_start.clone();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            self.cell_items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        Ok(())
+    }
+
+    /// Rebuilds the list for the current positions. With `sort`, balls are first
+    /// re-sorted in Morton order of their cells (all particle arrays are permuted).
+    /// Touching contacts keep their states. Returns the contacts that were touching
+    /// but are no longer close enough to be listed (their events must be closed).
+    pub fn rebuild(&mut self, p: &mut Particles, sort: bool) -> Result<LostContacts, BallEscaped> {
+        let n = p.len();
+        self.bin(p)?;
+        // old index -> new index
+        let mut inv: Option<Vec<u32>> = None;
+        if sort {
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            let rank = &self.grid.rank;
+            let cell_of = &self.cell_of;
+            order.sort_by_key(|&i| (rank[cell_of[i as usize] as usize], i));
+            p.permute(&order);
+            let mut iv = vec![0u32; n];
+            for (new, &old) in order.iter().enumerate() {
+                iv[old as usize] = new as u32;
+            }
+            inv = Some(iv);
+            self.bin(p)?;
+            self.sorts += 1;
+        }
+
+        // carry touching contacts, bucketed by the new lower index
+        self.carry_start.clear();
+        self.carry_start.resize(n + 1, 0);
+        let map = |i: u32| inv.as_ref().map_or(i, |v| v[i as usize]);
+        let mut tmp: Vec<(u32, u32, ContactState)> = Vec::new();
+        for ch in &self.chunks {
+            for k in 0..ch.count {
+                let i = (ch.first + k) as u32;
+                for q in ch.start[k] as usize..ch.start[k + 1] as usize {
+                    let s = &ch.state[q];
+                    if s.touching {
+                        let (a, b) = (map(i), map(ch.j[q]));
+                        if a < b {
+                            tmp.push((a, b, *s));
+                        } else {
+                            tmp.push((b, a, s.swapped()));
+                        }
+                    }
+                }
+            }
+        }
+        for &(lo, _, _) in &tmp {
+            self.carry_start[lo as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.carry_start[i + 1] += self.carry_start[i];
+        }
+        self.carry.clear();
+        self.carry.resize(
+            tmp.len(),
+            Carried {
+                hi: 0,
+                state: ContactState::default(),
+            },
+        );
+        {
+            let mut fill = self.carry_start.clone();
+            for &(lo, hi, s) in &tmp {
+                self.carry[fill[lo as usize] as usize] = Carried { hi, state: s };
+                fill[lo as usize] += 1;
+            }
+        }
+
+        // rebuild the chunks in parallel
+        let nchunks = n.div_ceil(CHUNK);
+        self.chunks.resize_with(nchunks, PairChunk::default);
+        let grid = &self.grid;
+        let cell_start = &self.cell_start;
+        let cell_items = &self.cell_items;
+        let carry_start = &self.carry_start;
+        let carry = &self.carry;
+        let body: &[Body] = &p.body;
+        let props = &p.props;
+        let skin = self.skin;
+        let period = self.periodic_len;
+        let found: usize = self
+            .chunks
+            .par_iter_mut()
+            .enumerate()
+            .map(|(c, ch)| {
+                ch.first = c * CHUNK;
+                ch.count = CHUNK.min(n - ch.first);
+                ch.start.clear();
+                ch.j.clear();
+                ch.state.clear();
+                ch.events.clear();
+                ch.start.push(0);
+                let mut found = 0usize;
+                for i in ch.first..ch.first + ch.count {
+                    let xi = body[i].x;
+                    let ri = props[i].radius;
+                    let cc = grid.coords(xi).expect("binned above");
+                    grid.for_each_neighbour_cell(cc, |cell| {
+                        for &j in
+                            &cell_items[cell_start[cell] as usize..cell_start[cell + 1] as usize]
+                        {
+                            if j as usize <= i {
+                                continue;
+                            }
+                            let mut d = body[j as usize].x - xi;
+                            if let Some(l) = period {
+                                if d.z > 0.5 * l {
+                                    d.z -= l;
+                                } else if d.z < -0.5 * l {
+                                    d.z += l;
+                                }
+                            }
+                            let cut = ri + props[j as usize].radius + skin;
+                            if d.norm2() < cut * cut {
+                                ch.j.push(j);
+                            }
+                        }
+                    });
+                    // deterministic order within a ball's list, independent of cell layout
+                    let s0 = *ch.start.last().unwrap() as usize;
+                    ch.j[s0..].sort_unstable();
+                    for q in s0..ch.j.len() {
+                        let j = ch.j[q];
+                        let bucket = &carry[carry_start[i] as usize..carry_start[i + 1] as usize];
+                        let st = match bucket.iter().find(|c| c.hi == j) {
+                            Some(c) => {
+                                found += 1;
+                                c.state
+                            }
+                            None => ContactState::default(),
+                        };
+                        ch.state.push(st);
+                    }
+                    ch.start.push(ch.j.len() as u32);
+                }
+                let np = ch.j.len();
+                ch.out_f.clear();
+                ch.out_f.resize(np, Vec3::ZERO);
+                ch.out_t.clear();
+                ch.out_t.resize(np, Vec3::ZERO);
+                ch.own_f.clear();
+                ch.own_f.resize(ch.count, Vec3::ZERO);
+                ch.own_t.clear();
+                ch.own_t.resize(ch.count, Vec3::ZERO);
+                found
+            })
+            .sum();
+
+        let mut lost = Vec::new();
+        if found != self.carry.len() {
+            for (lo, hi, s) in tmp {
+                let c = &self.chunks[lo as usize / CHUNK];
+                let k = lo as usize - c.first;
+                let listed = c.j[c.start[k] as usize..c.start[k + 1] as usize].contains(&hi);
+                if !listed {
+                    lost.push((lo, hi, s));
+                }
+            }
+        }
+
+        // transposed index
+        self.rev_start.clear();
+        self.rev_start.resize(n + 1, 0);
+        for ch in &self.chunks {
+            for &j in &ch.j {
+                self.rev_start[j as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            self.rev_start[i + 1] += self.rev_start[i];
+        }
+        self.rev.resize(self.rev_start[n] as usize, (0, 0));
+        let mut fill = self.rev_start.clone();
+        for (c, ch) in self.chunks.iter().enumerate() {
+            for (q, &j) in ch.j.iter().enumerate() {
+                self.rev[fill[j as usize] as usize] = (c as u32, q as u32);
+                fill[j as usize] += 1;
+            }
+        }
+
+        self.x_build.clear();
+        self.x_build.extend(p.body.iter().map(|b| b.x));
+        self.rebuilds += 1;
+        Ok(lost)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    fn random_balls(n: usize, seed: u64) -> Particles {
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut p = Particles::default();
+        for _ in 0..n {
+            let x = Vec3::new(
+                rng.random_range(0.0..0.1),
+                rng.random_range(0.0..0.1),
+                rng.random_range(0.0..0.1),
+            );
+            p.push(x, rng.random_range(0.002..0.004), 0.001, 0);
+        }
+        p
+    }
+
+    fn brute_pairs(p: &Particles, skin: f64) -> Vec<(u32, u32)> {
+        let mut v = Vec::new();
+        for a in 0..p.len() {
+            for b in a + 1..p.len() {
+                let cut = p.props[a].radius + p.props[b].radius + skin;
+                if (p.body[a].x - p.body[b].x).norm2() < cut * cut {
+                    v.push((
+                        p.props[a].id.min(p.props[b].id),
+                        p.props[a].id.max(p.props[b].id),
+                    ));
+                }
+            }
+        }
+        v.sort_unstable();
+        v
+    }
+
+    fn listed_pairs(nl: &NeighborList, p: &Particles) -> Vec<(u32, u32)> {
+        let mut v = Vec::new();
+        for ch in &nl.chunks {
+            for k in 0..ch.count {
+                let i = ch.first + k;
+                for q in ch.start[k] as usize..ch.start[k + 1] as usize {
+                    let (a, b) = (p.props[i].id, p.props[ch.j[q] as usize].id);
+                    v.push((a.min(b), a.max(b)));
+                }
+            }
+        }
+        v.sort_unstable();
+        v
+    }
+
+    #[test]
+    fn cell_list_finds_exactly_the_brute_force_pairs() {
+        let mut p = random_balls(1500, 7);
+        let skin = 0.001;
+        let grid = CellGrid::new(Vec3::ZERO, Vec3::new(0.1, 0.1, 0.1), 0.008 + skin, false);
+        let mut nl = NeighborList::new(grid, skin, None);
+        let want = brute_pairs(&p, skin);
+        nl.rebuild(&mut p, false).unwrap();
+        assert_eq!(listed_pairs(&nl, &p), want);
+        // again after a Morton re-sort: the same pairs, by id
+        nl.rebuild(&mut p, true).unwrap();
+        assert_eq!(listed_pairs(&nl, &p), want);
+        // the transposed index covers every pair once
+        assert_eq!(nl.rev.len(), want.len());
+    }
+
+    #[test]
+    fn contact_states_survive_resorting() {
+        let mut p = random_balls(800, 3);
+        let skin = 0.001;
+        let grid = CellGrid::new(Vec3::ZERO, Vec3::new(0.1, 0.1, 0.1), 0.008 + skin, false);
+        let mut nl = NeighborList::new(grid, skin, None);
+        nl.rebuild(&mut p, false).unwrap();
+        // mark every listed pair as touching with xi = (id_first, id_second, 0)
+        for ch in nl.chunks.iter_mut() {
+            for k in 0..ch.count {
+                let i = ch.first + k;
+                for q in ch.start[k] as usize..ch.start[k + 1] as usize {
+                    let j = ch.j[q] as usize;
+                    ch.state[q].touching = true;
+                    ch.state[q].xi = Vec3::new(p.props[i].id as f64, p.props[j].id as f64, 0.0);
+                }
+            }
+        }
+        let lost = nl.rebuild(&mut p, true).unwrap();
+        assert!(lost.is_empty());
+        let mut checked = 0;
+        for ch in &nl.chunks {
+            for k in 0..ch.count {
+                let i = ch.first + k;
+                for q in ch.start[k] as usize..ch.start[k + 1] as usize {
+                    let j = ch.j[q] as usize;
+                    let s = &ch.state[q];
+                    assert!(s.touching);
+                    let (a, b) = (p.props[i].id as f64, p.props[j].id as f64);
+                    // same orientation keeps xi, a swap reverses it
+                    if s.xi.x >= 0.0 {
+                        assert_eq!((s.xi.x, s.xi.y), (a, b));
+                    } else {
+                        assert_eq!((s.xi.x, s.xi.y), (-b, -a));
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 100);
+    }
+
+    #[test]
+    fn escaped_ball_is_reported() {
+        let mut p = random_balls(10, 1);
+        p.body[4].x.x = 5.0;
+        let grid = CellGrid::new(Vec3::ZERO, Vec3::new(0.1, 0.1, 0.1), 0.01, false);
+        let mut nl = NeighborList::new(grid, 0.001, None);
+        let err = nl.rebuild(&mut p, false).unwrap_err();
+        assert_eq!(err.id, 4);
+    }
+
+    #[test]
+    fn periodic_pairs_across_the_seam() {
+        let mut p = Particles::default();
+        p.push(Vec3::new(0.05, 0.05, 0.001), 0.003, 0.001, 0);
+        p.push(Vec3::new(0.05, 0.05, 0.098), 0.003, 0.001, 0);
+        let grid = CellGrid::new(Vec3::ZERO, Vec3::new(0.1, 0.1, 0.1), 0.007, true);
+        let mut nl = NeighborList::new(grid, 0.001, Some(0.1));
+        nl.rebuild(&mut p, false).unwrap();
+        assert_eq!(nl.pairs(), 1);
+    }
+}
