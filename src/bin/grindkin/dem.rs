@@ -1,23 +1,210 @@
-//! `grindkin dem ...`: placeholder until the DEM issue lands.
+//! `grindkin dem ...`: run a DEM case of the mill from a TOML file.
+//!
+//! `grindkin dem run case.toml --out DIR` writes into DIR:
+//! - `summary.json`: power, torque, shoulder and toe, run statistics (see
+//!   `grindkin::dem::run::RunSummary`);
+//! - `timeseries.csv`: one row per sampling interval (torque, power, kinetic energy,
+//!   contacts);
+//! - `charge_profile.csv`: time-averaged solid fraction next to the shell by angle, the
+//!   data behind the shoulder and toe;
+//! - `case.json`: the validated case with every default filled in.
+//!
+//! Each file is written to a temporary name in DIR and renamed, so a crash never leaves
+//! a half-written file, and no output may replace the input case file.
 
+use anyhow::{bail, Context};
 use clap::Subcommand;
-use std::path::PathBuf;
+use grindkin::dem::config::DemCase;
+use grindkin::dem::events::NoEvents;
+use grindkin::dem::run::{run_case, Phase, RunObserver};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 /// DEM subcommands.
 #[derive(Subcommand)]
 pub enum DemCommand {
-    /// Run a DEM case from a TOML config.
+    /// Run a DEM case from a TOML config: settle, warm up, measure.
     Run {
-        /// The case configuration.
+        /// The case configuration (TOML).
         config: PathBuf,
-        /// Output folder.
+        /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
 pub fn run(cmd: DemCommand) -> anyhow::Result<()> {
     match cmd {
-        DemCommand::Run { .. } => anyhow::bail!("the DEM engine is not built yet"),
+        DemCommand::Run {
+            config,
+            out,
+            threads,
+        } => run_one(&config, &out, threads),
     }
+}
+
+struct Bar {
+    bar: ProgressBar,
+    offset_ms: u64,
+}
+
+impl RunObserver for Bar {
+    fn phase_started(&mut self, phase: Phase, duration_s: f64) {
+        self.offset_ms = self.bar.position();
+        let name = match phase {
+            Phase::Settle => "settle",
+            Phase::Warmup => "warm-up",
+            Phase::Measure => "measure",
+        };
+        self.bar.set_message(name);
+        // the warm-up may be extended by the steady-state check
+        let need = self.offset_ms + (duration_s * 1000.0) as u64;
+        if need > self.bar.length().unwrap_or(0) {
+            self.bar.set_length(need);
+        }
+    }
+
+    fn progress(&mut self, _phase: Phase, done_s: f64) {
+        let p = self.offset_ms + (done_s * 1000.0) as u64;
+        if p > self.bar.length().unwrap_or(0) {
+            self.bar.set_length(p);
+        }
+        self.bar.set_position(p);
+    }
+}
+
+/// Process CPU time (user + system) from /proc/self/stat [s]; Linux only.
+fn cpu_time_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // fields 14 and 15 of stat (utime, stime), in USER_HZ = 100 ticks per second
+    let ut: f64 = f.get(11)?.parse().ok()?;
+    let st: f64 = f.get(12)?.parse().ok()?;
+    Some((ut + st) / 100.0)
+}
+
+/// Writes `bytes` to `dir/name` through a temporary file and a rename; refuses to
+/// replace `protect` (the user's input).
+fn write_atomic(dir: &Path, name: &str, bytes: &[u8], protect: &Path) -> anyhow::Result<()> {
+    let target = dir.join(name);
+    if let (Ok(a), Ok(b)) = (target.canonicalize(), protect.canonicalize()) {
+        if a == b {
+            bail!(
+                "refusing to overwrite the input {} with an output",
+                protect.display()
+            );
+        }
+    }
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    {
+        let mut f =
+            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        f.write_all(bytes)
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        f.sync_all().ok();
+    }
+    std::fs::rename(&tmp, &target)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), target.display()))?;
+    Ok(())
+}
+
+/// The files a run writes.
+const OUTPUTS: [&str; 4] = [
+    "summary.json",
+    "timeseries.csv",
+    "charge_profile.csv",
+    "case.json",
+];
+
+fn run_one(config: &Path, out: &Path, threads: Option<usize>) -> anyhow::Result<()> {
+    let text =
+        std::fs::read_to_string(config).with_context(|| format!("reading {}", config.display()))?;
+    let case = DemCase::from_toml_str(&text).with_context(|| format!("in {}", config.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    // refuse before spending the run's time if an output would replace the input
+    for name in OUTPUTS {
+        if let (Ok(a), Ok(b)) = (out.join(name).canonicalize(), config.canonicalize()) {
+            if a == b {
+                bail!(
+                    "refusing to overwrite the input {} with an output",
+                    config.display()
+                );
+            }
+        }
+    }
+
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 {
+            bail!("--threads 0: give at least one thread");
+        }
+        builder = builder.num_threads(n);
+    }
+    let pool = builder.build().context("starting the worker threads")?;
+
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>8} [{bar:40}] {pos}/{len} ms simulated, eta {eta}")
+            .context("progress bar template")?
+            .progress_chars("=> "),
+    );
+    let mut obs = Bar { bar, offset_ms: 0 };
+    let mut output = pool
+        .install(|| run_case(&case, &mut obs, &mut NoEvents))
+        .with_context(|| format!("running {}", config.display()))?;
+    obs.bar.finish_and_clear();
+    output.summary.cpu_s = cpu_time_s();
+
+    let summary = serde_json::to_string_pretty(&output.summary)?;
+    write_atomic(out, "summary.json", summary.as_bytes(), config)?;
+
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for s in &output.samples {
+        w.serialize(s)?;
+    }
+    write_atomic(out, "timeseries.csv", &w.into_inner()?, config)?;
+
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["angle_deg", "solid_fraction"])?;
+    for (a, f) in &output.charge_profile {
+        w.write_record([format!("{a}"), format!("{f:.6}")])?;
+    }
+    write_atomic(out, "charge_profile.csv", &w.into_inner()?, config)?;
+    write_atomic(
+        out,
+        "case.json",
+        serde_json::to_string_pretty(&case)?.as_bytes(),
+        config,
+    )?;
+
+    let s = &output.summary;
+    let angle = |a: Option<f64>| a.map_or("n/a".to_string(), |v| format!("{v:.1} deg"));
+    println!(
+        "{}: {} balls ({:.2} kg, J = {:.3}), {:.2} rpm ({:.1} % critical)",
+        config.display(),
+        s.balls,
+        s.ball_mass_kg,
+        s.filling_j,
+        s.rpm,
+        100.0 * s.speed_fraction_critical
+    );
+    println!(
+        "power {:.2} W, torque {:.3} +- {:.3} N m, shoulder {}, toe {}",
+        s.power_w,
+        s.torque_nm,
+        s.torque_std_nm,
+        angle(s.shoulder_deg),
+        angle(s.toe_deg)
+    );
+    println!(
+        "dt {:.3e} s ({:.2} Rayleigh, modulus scale {:.3e}), {:.2} s simulated in {:.1} s wall ({:.2e} particle-steps/s, {} threads)",
+        s.dt_s, s.dt_fraction_rayleigh, s.shear_modulus_scale, s.simulated_s, s.wall_s, s.particle_steps_per_s, s.threads
+    );
+    println!("outputs in {}", out.display());
+    Ok(())
 }
