@@ -1,0 +1,135 @@
+//! `grindkin dem run`: the command writes its outputs, reports bad cases by key, and
+//! never replaces the user's input.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+
+const TINY: &str = r#"
+title = "tiny mill"
+[drum]
+diameter_m = 0.15
+length_m = 0.05
+lifters = 4
+lifter_height_m = 0.006
+lifter_width_m = 0.01
+[balls]
+diameter_m = 0.01
+density = 7800.0
+youngs_modulus = 2.08e11
+poisson = 0.3
+count = 250
+[wall]
+density = 1522.0
+youngs_modulus = 3.33e11
+poisson = 0.5
+[contact]
+restitution_ball_ball = 0.75
+restitution_ball_wall = 0.45
+friction_ball_ball = 0.5
+friction_ball_wall = 0.65
+rolling_ball_ball = 0.02
+rolling_ball_wall = 0.01
+[run]
+speed_fraction_critical = 0.75
+settle_s = 0.2
+warmup_revolutions = 0.2
+revolutions = 0.3
+shear_modulus_scale = 1e-3
+"#;
+
+#[test]
+fn run_writes_summary_and_timeseries() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let out = dir.path().join("out");
+    Command::cargo_bin("grindkin")
+        .unwrap()
+        .args(["dem", "run"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .args(["--threads", "2"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("power"));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "power_w",
+        "torque_nm",
+        "torque_std_nm",
+        "shoulder_deg",
+        "toe_deg",
+        "balls",
+        "dt_s",
+        "simulated_s",
+        "wall_s",
+        "particle_steps_per_s",
+        "threads",
+        "shear_modulus_scale",
+        "seed",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["balls"], 250);
+    assert_eq!(summary["threads"], 2);
+    assert_eq!(summary["shear_modulus_scale"], 1e-3);
+    let ts = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = ts.lines().next().unwrap();
+    assert!(
+        header.contains("time_s") && header.contains("torque_nm") && header.contains("power_w")
+    );
+    assert!(ts.lines().count() > 50);
+    assert!(out.join("charge_profile.csv").exists());
+    assert!(out.join("case.json").exists());
+    // no temporary files left behind
+    for e in std::fs::read_dir(&out).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        assert!(!name.contains(".tmp"), "{name}");
+    }
+}
+
+#[test]
+fn bad_case_names_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(
+        &cfg,
+        TINY.replace(
+            "restitution_ball_wall = 0.45",
+            "restitution_ball_wall = 1.45",
+        ),
+    )
+    .unwrap();
+    Command::cargo_bin("grindkin")
+        .unwrap()
+        .args(["dem", "run"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "contact.restitution_ball_wall = 1.45",
+        ))
+        .stderr(predicate::str::contains("bad.toml"));
+}
+
+#[test]
+fn the_input_is_never_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    // a user who keeps the case as summary.json in the output folder
+    let cfg = dir.path().join("summary.json");
+    std::fs::write(&cfg, TINY).unwrap();
+    Command::cargo_bin("grindkin")
+        .unwrap()
+        .args(["dem", "run"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(dir.path())
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("refusing to overwrite"));
+    assert_eq!(std::fs::read_to_string(&cfg).unwrap(), TINY);
+}
