@@ -11,6 +11,7 @@ mod dem {
     mod config_errors;
     mod determinism;
     mod energy;
+    mod examples;
     mod mill;
     mod repose;
     mod shell_ball;

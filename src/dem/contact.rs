@@ -30,7 +30,6 @@
 //! - J. Ai, J.-F. Chen, J. M. Rotter, J. Y. Ooi, Powder Technol. 206 (2011) 269-282
 //!   (rolling resistance models).
 
-use super::events::EventAccum;
 use super::vec3::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -192,29 +191,46 @@ impl PairLaw {
     }
 }
 
-/// Persistent state of one contact: springs and the running event totals.
+/// The part of a touching contact's persistent state used on every step: the
+/// tangential spring and the running event totals. It is one 64-byte cache line, so the
+/// pair loop streams one line per touching pair. (Whether a pair touches is kept apart,
+/// in a compact flag array, so non-touching pairs never load this record.)
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(64))]
 pub struct ContactState {
     /// Tangential spring displacement xi, relative to body a [m].
     pub xi: Vec3,
-    /// Elastic-plastic rolling spring torque on body a [N m].
-    pub roll: Vec3,
-    /// True while the bodies touch.
-    pub touching: bool,
-    /// Event totals since first touch.
-    pub ev: EventAccum,
+    /// Normal damping work so far [J].
+    pub normal_j: f64,
+    /// Tangential work so far [J].
+    pub tangential_j: f64,
+    /// Rolling work so far [J].
+    pub rolling_j: f64,
+    /// Largest overlap so far [m].
+    pub max_overlap_m: f64,
+    /// Largest normal force so far [N].
+    pub max_normal_force_n: f64,
 }
 
-impl ContactState {
-    /// The state with both springs reversed, for when the roles of bodies a and b swap
-    /// (after particles are re-sorted). Event totals do not depend on the order.
-    pub fn swapped(&self) -> ContactState {
-        ContactState {
-            xi: -self.xi,
-            roll: -self.roll,
-            ..*self
-        }
-    }
+/// The part of a contact's state written at onset (and, with the elastic-plastic
+/// rolling model, the rolling spring).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactOnset {
+    /// Time of the first step in contact [s].
+    pub onset_time_s: f64,
+    /// Relative normal approach speed at onset [m/s].
+    pub approach_speed_m_s: f64,
+    /// Contact point at onset [m].
+    pub position_m: Vec3,
+    /// Elastic-plastic rolling spring torque on body a [N m].
+    pub roll: Vec3,
+}
+
+/// Reverses the springs of a contact whose bodies a and b swap roles (after the balls
+/// are re-sorted). Event totals do not depend on the order.
+pub fn swap_roles(state: &mut ContactState, onset: &mut ContactOnset) {
+    state.xi = -state.xi;
+    onset.roll = -onset.roll;
 }
 
 /// Kinematics of one touching contact.
@@ -234,7 +250,7 @@ pub struct ContactKinematics {
     pub w_a: Vec3,
     /// Angular velocity of b [rad/s] (the drum's for a wall).
     pub w_b: Vec3,
-    /// Contact point [m] (for the event record).
+    /// Contact point [m] (recorded at onset).
     pub point: Vec3,
 }
 
@@ -251,15 +267,18 @@ pub struct ContactOutput {
     pub rolling_a: Vec3,
 }
 
-/// Hertz-Mindlin contact force (D11) for a touching contact; updates `state`.
+/// Hertz-Mindlin contact force (D11) for a touching contact; updates `state` (and
+/// `start`'s rolling spring with the elastic-plastic model).
 ///
-/// `time_s` is the simulated time (it stamps a new event's onset). The first call with
-/// `state.touching == false` opens the event with the current approach speed.
+/// `onset` marks the first step in contact: both records are reset and the event
+/// opened at `time_s` with the current approach speed and contact point.
 #[inline(always)]
 pub fn hertz_mindlin(
     law: &PairLaw,
     k: &ContactKinematics,
     state: &mut ContactState,
+    start: &mut ContactOnset,
+    onset: bool,
     dt: f64,
     time_s: f64,
 ) -> ContactOutput {
@@ -270,15 +289,13 @@ pub fn hertz_mindlin(
     let fn_el = law.kn * k.delta * sd;
     let fn_damp = law.cn * qd * vn;
     let f_normal = fn_el + fn_damp;
-    if !state.touching {
-        *state = ContactState {
-            touching: true,
-            ev: EventAccum {
-                onset_time_s: time_s,
-                approach_speed_m_s: vn,
-                ..EventAccum::default()
-            },
-            ..ContactState::default()
+    if onset {
+        *state = ContactState::default();
+        *start = ContactOnset {
+            onset_time_s: time_s,
+            approach_speed_m_s: vn,
+            position_m: k.point,
+            roll: Vec3::ZERO,
         };
     }
 
@@ -291,9 +308,10 @@ pub fn hertz_mindlin(
     let f_max = law.friction * f_normal.max(0.0);
     let ft2 = ft.norm2();
     if ft2 > f_max * f_max {
+        // slide: force and spring shortened together (ft = -kt xi)
         let ratio = f_max / ft2.sqrt();
         ft = ft * ratio;
-        xi = ft * (-1.0 / kt);
+        xi = xi * ratio;
     } else {
         ft -= vt * (law.ct * qd);
     }
@@ -308,7 +326,7 @@ pub fn hertz_mindlin(
     let w_roll = w_rel - n * w_rel.dot(n);
     let (roll_a, roll_b) = if law.epsd {
         let kr = law.kr * sd;
-        let mut m = state.roll - w_roll * (kr * dt);
+        let mut m = start.roll - w_roll * (kr * dt);
         m -= n * m.dot(n);
         let m_max = law.rolling * law.r_eff * fn_el;
         let m2 = m.norm2();
@@ -318,7 +336,7 @@ pub fn hertz_mindlin(
         } else {
             m - w_roll * (law.cr * qd)
         };
-        state.roll = m;
+        start.roll = m;
         (total, -total)
     } else {
         let w2 = w_rel.norm2();
@@ -335,17 +353,11 @@ pub fn hertz_mindlin(
     torque_a += roll_a;
     torque_b += roll_b;
 
-    let ev = &mut state.ev;
-    ev.normal_j += fn_damp * vn * dt;
-    ev.tangential_j -= ft.dot(vt) * dt;
-    ev.rolling_j -= (roll_a.dot(k.w_a) + roll_b.dot(k.w_b)) * dt;
-    if k.delta > ev.max_overlap_m {
-        ev.max_overlap_m = k.delta;
-    }
-    if f_normal > ev.max_normal_force_n {
-        ev.max_normal_force_n = f_normal;
-    }
-    ev.position_m = k.point;
+    state.normal_j += fn_damp * vn * dt;
+    state.tangential_j -= ft.dot(vt) * dt;
+    state.rolling_j -= (roll_a.dot(k.w_a) + roll_b.dot(k.w_b)) * dt;
+    state.max_overlap_m = state.max_overlap_m.max(k.delta);
+    state.max_normal_force_n = state.max_normal_force_n.max(f_normal);
 
     ContactOutput {
         force_a: ft - n * f_normal,
@@ -396,42 +408,54 @@ mod tests {
     fn normal_force_is_hertz_when_at_rest() {
         let l = law(0.5, 0.5, 0.0, RollingModel::ConstantTorque);
         let mut s = ContactState::default();
+        let mut o = ContactOnset::default();
         let d = 1e-5;
-        let out = hertz_mindlin(&l, &kin(d, Vec3::ZERO, Vec3::ZERO), &mut s, 1e-6, 0.0);
+        let out = hertz_mindlin(
+            &l,
+            &kin(d, Vec3::ZERO, Vec3::ZERO),
+            &mut s,
+            &mut o,
+            true,
+            1e-6,
+            0.0,
+        );
         let expected = 4.0 / 3.0 * 1e8 * (0.003f64).sqrt() * d.powf(1.5);
         assert!((out.force_a.x + expected).abs() < 1e-12 * expected);
-        assert!(s.touching);
+        assert_eq!(s.max_overlap_m, d);
     }
 
     #[test]
     fn friction_is_capped_by_coulomb() {
         let l = law(0.5, 0.3, 0.0, RollingModel::ConstantTorque);
         let mut s = ContactState::default();
+        let mut o = ContactOnset::default();
         let d = 1e-5;
         // a large sliding velocity: the spring saturates in one step
         let k = kin(d, Vec3::new(0.0, 5.0, 0.0), Vec3::ZERO);
         let mut out = ContactOutput::default();
-        for _ in 0..10 {
-            out = hertz_mindlin(&l, &k, &mut s, 1e-5, 0.0);
+        for step in 0..10 {
+            out = hertz_mindlin(&l, &k, &mut s, &mut o, step == 0, 1e-5, 0.0);
         }
         let fnorm = -out.force_a.x;
         assert!((out.force_a.y.abs() - 0.3 * fnorm).abs() < 1e-9 * fnorm);
         assert!(out.force_a.y < 0.0, "friction opposes the slip");
-        assert!(s.ev.tangential_j > 0.0);
+        assert!(s.tangential_j > 0.0);
+        // the spring is shortened to the Coulomb limit
+        assert!((l.st * d.sqrt() * s.xi.norm() - 0.3 * fnorm).abs() < 1e-9 * fnorm);
     }
 
     #[test]
     fn constant_torque_opposes_relative_spin() {
         let l = law(0.5, 0.3, 0.1, RollingModel::ConstantTorque);
         let mut s = ContactState::default();
+        let mut o = ContactOnset::default();
         let k = kin(1e-5, Vec3::ZERO, Vec3::new(0.0, 0.0, 3.0));
-        let out = hertz_mindlin(&l, &k, &mut s, 1e-6, 0.0);
+        let out = hertz_mindlin(&l, &k, &mut s, &mut o, true, 1e-6, 0.0);
         let fn_el = l.kn * 1e-5f64.powf(1.5);
         assert!((out.rolling_a.z + 0.1 * fn_el * 0.006).abs() < 1e-12);
         // spin about the normal (twisting) gets no rolling torque
-        let mut s2 = ContactState::default();
         let k2 = kin(1e-5, Vec3::ZERO, Vec3::new(3.0, 0.0, 0.0));
-        let out2 = hertz_mindlin(&l, &k2, &mut s2, 1e-6, 0.0);
+        let out2 = hertz_mindlin(&l, &k2, &mut s, &mut o, true, 1e-6, 0.0);
         assert_eq!(out2.rolling_a, Vec3::ZERO);
     }
 
@@ -439,26 +463,31 @@ mod tests {
     fn elastic_plastic_rolling_saturates_at_the_limit() {
         let l = law(0.5, 0.3, 0.1, RollingModel::ElasticPlastic { damping: 0.3 });
         let mut s = ContactState::default();
+        let mut o = ContactOnset::default();
         let k = kin(1e-5, Vec3::ZERO, Vec3::new(0.0, 0.0, 3.0));
         let mut out = ContactOutput::default();
-        for _ in 0..100_000 {
-            out = hertz_mindlin(&l, &k, &mut s, 1e-6, 0.0);
+        for step in 0..100_000 {
+            out = hertz_mindlin(&l, &k, &mut s, &mut o, step == 0, 1e-6, 0.0);
         }
         let limit = 0.1 * l.r_eff * l.kn * 1e-5f64.powf(1.5);
         assert!((out.rolling_a.z + limit).abs() < 1e-9 * limit);
     }
 
     #[test]
-    fn swapped_state_reverses_springs() {
-        let s = ContactState {
+    fn swapping_roles_reverses_springs() {
+        let mut s = ContactState {
             xi: Vec3::new(1.0, 2.0, 3.0),
-            roll: Vec3::new(-1.0, 0.0, 1.0),
-            touching: true,
-            ev: EventAccum::default(),
+            normal_j: 0.5,
+            ..ContactState::default()
         };
-        let w = s.swapped();
-        assert_eq!(w.xi, Vec3::new(-1.0, -2.0, -3.0));
-        assert_eq!(w.roll, Vec3::new(1.0, 0.0, -1.0));
-        assert!(w.touching);
+        let mut o = ContactOnset {
+            roll: Vec3::new(-1.0, 0.0, 1.0),
+            ..ContactOnset::default()
+        };
+        swap_roles(&mut s, &mut o);
+        assert_eq!(s.xi, Vec3::new(-1.0, -2.0, -3.0));
+        assert_eq!(o.roll, Vec3::new(1.0, 0.0, -1.0));
+        assert_eq!(s.normal_j, 0.5);
+        assert_eq!(std::mem::size_of::<ContactState>(), 64);
     }
 }

@@ -2,11 +2,12 @@
 //!
 //! Collision-energy spectra (D13, UCM) are built per contact *event*, never per time
 //! step: a long-lasting contact must count once. Every persistent contact (ball-ball in
-//! the neighbour list, ball-wall in the per-ball wall slots) carries an [`EventAccum`]
-//! that is opened at first touch (onset time, relative normal approach speed), integrated
-//! every step while the bodies touch (normal damping work, tangential and rolling work)
-//! and handed to a [`ContactEventHandler`] as a finished [`ContactEvent`] at separation,
-//! in the style of rapier's `EventHandler`.
+//! the neighbour list, ball-wall in the per-ball wall slots) carries running totals
+//! ([`super::contact::ContactState`]) and onset data ([`super::contact::ContactOnset`]):
+//! opened at first touch (onset time, relative normal approach speed, contact point),
+//! integrated every step while the bodies touch (normal damping work, tangential and
+//! rolling work, peak overlap and force) and handed to a [`ContactEventHandler`] as a
+//! finished [`ContactEvent`] at separation, in the style of rapier's `EventHandler`.
 //!
 //! Energies are the mechanical energy the contact removes from the balls (and the drum):
 //! - normal: the work of the D11 damping force, the integral of c_n v_n^2 dt;
@@ -79,28 +80,8 @@ pub struct ContactEvent {
     pub max_overlap_m: f64,
     /// Largest normal force reached [N].
     pub max_normal_force_n: f64,
-    /// Contact point at the last step in contact, mill frame [m].
-    pub position_m: Vec3,
-}
-
-/// Per-contact running totals, stored with the contact's spring history.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct EventAccum {
-    /// Onset time [s].
-    pub onset_time_s: f64,
-    /// Normal approach speed at onset [m/s].
-    pub approach_speed_m_s: f64,
-    /// Normal damping work so far [J].
-    pub normal_j: f64,
-    /// Tangential work so far [J].
-    pub tangential_j: f64,
-    /// Rolling work so far [J].
-    pub rolling_j: f64,
-    /// Largest overlap so far [m].
-    pub max_overlap_m: f64,
-    /// Largest normal force so far [N].
-    pub max_normal_force_n: f64,
-    /// Last contact point [m].
+    /// Contact point at the first step in contact (where the impact happened), mill
+    /// frame [m].
     pub position_m: Vec3,
 }
 

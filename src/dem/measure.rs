@@ -9,17 +9,25 @@
 //!   300 deg).
 //!
 //! ## Shoulder and toe: exact definition
-//! Over the measured revolutions, at regular sample times, every ball whose centre lies
-//! in the layer within `layer_m` (default: one largest-ball diameter) of the shell adds
-//! its volume to one of `bins` angular bins (by the angle of its centre about the axis).
-//! The time average divided by the layer volume of a bin is the layer's solid fraction
-//! phi(theta). Smoothed over three bins, its maximum phi_max lies in the bed at the
-//! bottom-left. Walking from that bin towards smaller angles, the shoulder is the first
-//! angle where phi falls below phi_max / 2 (linear interpolation between bin centres);
-//! walking towards larger angles, the toe is the first such angle. Both are therefore
-//! the angles at which the time-averaged free surface of the charge (the half-density
-//! iso-line) meets the shell. Balls in flight and balls carried above the shoulder on
-//! lifters are too sparse to reach phi_max / 2 and do not count.
+//! The same definition as the LIGGGHTS cross-check of this project
+//! (`validation/liggghts/post.py`), so the two codes are compared like for like:
+//! 1. the near-shell layer holds the balls whose centre lies within four (largest) ball
+//!    diameters of the shell (r >= R - 4 d for a cylinder; the distance to the nearest
+//!    face for a polygon);
+//! 2. their angles about the axis are counted in 1-degree bins, summed over snapshots
+//!    taken every [`PROFILE_INTERVAL_S`] of the measured window;
+//! 3. the plateau is the mean count over 210-270 degrees (inside the body of the charge)
+//!    and the occupancy f(theta) = count / plateau;
+//! 4. the shoulder is the first angle below 240 degrees, scanning towards smaller angles
+//!    (up the rising left side), where f falls below 0.5, and the toe the first such
+//!    angle above 240 degrees (towards the lower right), with linear interpolation
+//!    between bin centres.
+//!
+//! The body of the charge fills the four-diameter layer, so f = 0.5 is where the bed at
+//! the shell is about two balls deep: the shoulder is where the bulk of the charge leaves
+//! the shell, the toe where the cascade meets it, both where the time-averaged free
+//! surface meets the shell. A single layer of balls carried higher up in lifter pockets
+//! (f about 0.25) and balls in flight do not count.
 
 use super::geometry::WallFrame;
 use super::particles::Particles;
@@ -98,14 +106,16 @@ impl TorqueStats {
     }
 }
 
-/// Time-averaged solid fraction of the layer next to the shell, by angle.
+/// Interval between snapshots of the charge profile [s] (20 ms, as in the LIGGGHTS
+/// cross-check).
+pub const PROFILE_INTERVAL_S: f64 = 0.02;
+
+/// Time-summed counts of balls in the layer next to the shell, by angle (1-degree bins).
 #[derive(Clone, Debug)]
 pub struct ChargeProfile {
-    bins: usize,
     layer_m: f64,
-    volume: Vec<f64>,
+    counts: Vec<u64>,
     samples: u64,
-    layer_bin_volume_m3: f64,
 }
 
 /// Shoulder and toe angles found by [`ChargeProfile::shoulder_toe`].
@@ -115,32 +125,25 @@ pub struct ShoulderToe {
     pub shoulder_deg: f64,
     /// Toe angle [deg], counter-clockwise from 3 o'clock.
     pub toe_deg: f64,
-    /// Peak layer solid fraction phi_max [-].
-    pub peak_solid_fraction: f64,
 }
 
 impl ChargeProfile {
-    /// A profile with `bins` angular bins over a layer `layer_m` thick next to a shell
-    /// of cross-section perimeter-weighted layer area `layer_area_m2` (the area of the
-    /// layer in the cross-section) in a drum of length `length_m`.
-    pub fn new(bins: usize, layer_m: f64, layer_area_m2: f64, length_m: f64) -> ChargeProfile {
+    /// A profile over the layer of balls whose centre lies within `layer_m` of the shell
+    /// (four ball diameters in the standard definition).
+    pub fn new(layer_m: f64) -> ChargeProfile {
         ChargeProfile {
-            bins,
             layer_m,
-            volume: vec![0.0; bins],
+            counts: vec![0; 360],
             samples: 0,
-            layer_bin_volume_m3: layer_area_m2 * length_m / bins as f64,
         }
     }
 
     /// Adds one snapshot of the balls.
     pub fn sample(&mut self, p: &Particles, frame: &WallFrame) {
-        let w = 360.0 / self.bins as f64;
-        for (b, q) in p.body.iter().zip(&p.props) {
-            if frame.shell_distance(b.x.x, b.x.y) < self.layer_m {
+        for b in &p.body {
+            if frame.shell_distance(b.x.x, b.x.y) <= self.layer_m {
                 let a = b.x.y.atan2(b.x.x).to_degrees().rem_euclid(360.0);
-                let k = ((a / w) as usize).min(self.bins - 1);
-                self.volume[k] += 4.0 / 3.0 * std::f64::consts::PI * q.radius.powi(3);
+                self.counts[(a as usize).min(359)] += 1;
             }
         }
         self.samples += 1;
@@ -151,59 +154,63 @@ impl ChargeProfile {
         self.samples
     }
 
-    /// Time-averaged solid fraction of the layer in each bin [-] (bin k covers
-    /// [k, k+1) x 360/bins degrees).
-    pub fn solid_fraction(&self) -> Vec<f64> {
-        let s = self.samples.max(1) as f64;
-        self.volume
+    /// Occupancy f(theta) = count / plateau per 1-degree bin (bin k covers [k, k+1)
+    /// degrees); all zero without samples.
+    pub fn occupancy(&self) -> Vec<f64> {
+        let plateau = self.counts[210..270].iter().sum::<u64>() as f64 / 60.0;
+        self.counts
             .iter()
-            .map(|v| v / s / self.layer_bin_volume_m3)
+            .map(|&c| {
+                if plateau > 0.0 {
+                    c as f64 / plateau
+                } else {
+                    0.0
+                }
+            })
             .collect()
     }
 
-    /// Shoulder and toe (see the module docs), or `None` without samples or when the
-    /// layer is everywhere above half its peak (a drum full to the top, or centrifuging).
+    fn crossing(f: &[f64], start: usize, up: bool, thr: f64) -> Option<f64> {
+        let mut prev_t = start as f64 + 0.5;
+        let mut prev_f = f[start];
+        for k in 1..360usize {
+            let b = if up {
+                (start + k) % 360
+            } else {
+                (start + 360 - k) % 360
+            };
+            let t = if up {
+                start as f64 + k as f64 + 0.5
+            } else {
+                start as f64 - k as f64 + 0.5
+            };
+            if f[b] < thr {
+                let x = if prev_f == f[b] {
+                    t
+                } else {
+                    prev_t + (t - prev_t) * (prev_f - thr) / (prev_f - f[b])
+                };
+                return Some(x.rem_euclid(360.0));
+            }
+            prev_t = t;
+            prev_f = f[b];
+        }
+        None
+    }
+
+    /// Shoulder and toe (see the module docs), or `None` without samples or without a
+    /// crossing (a centrifuging charge covers the whole shell).
     pub fn shoulder_toe(&self) -> Option<ShoulderToe> {
         if self.samples == 0 {
             return None;
         }
-        let n = self.bins;
-        let raw = self.solid_fraction();
-        let phi: Vec<f64> = (0..n)
-            .map(|k| (raw[(k + n - 1) % n] + raw[k] + raw[(k + 1) % n]) / 3.0)
-            .collect();
-        let (kmax, &pmax) = phi.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
-        if pmax <= 0.0 {
+        let f = self.occupancy();
+        if f[240] == 0.0 {
             return None;
         }
-        let half = 0.5 * pmax;
-        let w = 360.0 / n as f64;
-        let centre = |k: usize| (k as f64 + 0.5) * w;
-        // towards smaller angles: shoulder
-        let mut shoulder = None;
-        for s in 1..n {
-            let k = (kmax + n - s) % n;
-            if phi[k] < half {
-                let k1 = (k + 1) % n;
-                let f = (half - phi[k]) / (phi[k1] - phi[k]);
-                shoulder = Some(centre(k) + f * w);
-                break;
-            }
-        }
-        let mut toe = None;
-        for s in 1..n {
-            let k = (kmax + s) % n;
-            if phi[k] < half {
-                let k0 = (k + n - 1) % n;
-                let f = (phi[k0] - half) / (phi[k0] - phi[k]);
-                toe = Some(centre(k0) + f * w);
-                break;
-            }
-        }
         Some(ShoulderToe {
-            shoulder_deg: shoulder?.rem_euclid(360.0),
-            toe_deg: toe?.rem_euclid(360.0),
-            peak_solid_fraction: pmax,
+            shoulder_deg: Self::crossing(&f, 240, false, 0.5)?,
+            toe_deg: Self::crossing(&f, 240, true, 0.5)?,
         })
     }
 }
@@ -217,7 +224,7 @@ impl ChargeProfile {
 pub fn charge_inclination_deg(p: &Particles) -> f64 {
     let (mut sm, mut sx, mut sy) = (0.0, 0.0, 0.0);
     for (b, q) in p.body.iter().zip(&p.props) {
-        let m = 1.0 / q.inv_mass;
+        let m = q.mass;
         sm += m;
         sx += m * b.x.x;
         sy += m * b.x.y;
@@ -225,7 +232,7 @@ pub fn charge_inclination_deg(p: &Particles) -> f64 {
     let (cx, cy) = (sx / sm, sy / sm);
     let (mut cxx, mut cyy, mut cxy) = (0.0, 0.0, 0.0);
     for (b, q) in p.body.iter().zip(&p.props) {
-        let m = 1.0 / q.inv_mass;
+        let m = q.mass;
         let (dx, dy) = (b.x.x - cx, b.x.y - cy);
         cxx += m * dx * dx;
         cyy += m * dy * dy;
@@ -288,9 +295,7 @@ mod tests {
                 0,
             );
         }
-        let layer = 0.01;
-        let area = std::f64::consts::PI * (0.15f64.powi(2) - 0.14f64.powi(2));
-        let mut c = ChargeProfile::new(180, layer, area, 0.1);
+        let mut c = ChargeProfile::new(0.04);
         c.sample(&p, &f);
         let st = c.shoulder_toe().unwrap();
         assert!((st.shoulder_deg - 160.0).abs() < 1.5, "{st:?}");

@@ -9,17 +9,17 @@
 //! their cells: neighbours in space are then neighbours in memory.
 //!
 //! The list is cut into fixed chunks of [`CHUNK`] consecutive balls. Each chunk owns the
-//! pairs whose first ball it holds, with their persistent contact states, and the
-//! per-pair force buffers, so the pair loop runs chunk-parallel with no shared writes.
-//! A transposed index ([`NeighborList::rev`]) lets each ball gather the forces of the
-//! pairs where it is the second ball. Since chunks are fixed by ball index, not by
-//! thread, results are bit-identical for any number of threads.
+//! pairs whose first ball it holds, with their persistent contact states, and its
+//! contiguous range of the per-pair force buffer, so the pair loop runs chunk-parallel
+//! with no shared writes. A transposed index ([`NeighborList::rev`]) lets each ball
+//! gather the forces of the pairs where it is the second ball. Since chunks are fixed
+//! by ball index, not by thread, results are bit-identical for any number of threads.
 //!
 //! Contact states survive list rebuilds and re-sorting: before a rebuild, every touching
 //! pair's state is carried over by the pair's new indices (springs reversed if the two
 //! balls swapped roles).
 
-use super::contact::ContactState;
+use super::contact::{swap_roles, ContactOnset, ContactState};
 use super::events::ContactEvent;
 use super::particles::{Body, Particles};
 use super::vec3::Vec3;
@@ -175,39 +175,39 @@ impl CellGrid {
     }
 }
 
+/// Force and torque one pair puts on one of its balls.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairOut {
+    /// Force [N].
+    pub f: Vec3,
+    /// Torque about the ball's centre [N m].
+    pub t: Vec3,
+}
+
 /// The pairs whose first ball lies in one chunk of [`CHUNK`] balls, with their contact
-/// states and force buffers.
+/// states.
 #[derive(Clone, Debug, Default)]
 pub struct PairChunk {
     /// Index of the chunk's first ball.
     pub first: usize,
     /// Number of balls in the chunk.
     pub count: usize,
-    /// Pairs of ball `first + k` are `start[k]..start[k + 1]`.
+    /// Index of the chunk's first pair in the global pair arrays ([`NeighborList::out`]).
+    pub base: usize,
+    /// Pairs of ball `first + k` are `start[k]..start[k + 1]` (chunk-local indices).
     pub start: Vec<u32>,
     /// Second ball of each pair (always greater than the first).
     pub j: Vec<u32>,
-    /// Persistent contact state of each pair.
+    /// 1 while the pair touches.
+    pub touch: Vec<u8>,
+    /// Contact state of each pair (meaningful while it touches).
     pub state: Vec<ContactState>,
-    /// Force on the second ball of each pair, from the last force evaluation [N].
-    pub out_f: Vec<Vec3>,
-    /// Torque on the second ball of each pair [N m].
-    pub out_t: Vec<Vec3>,
-    /// Sum of pair forces on each of the chunk's own balls as first ball [N].
-    pub own_f: Vec<Vec3>,
-    /// Sum of pair torques on each of the chunk's own balls as first ball [N m].
-    pub own_t: Vec<Vec3>,
+    /// Onset record of each pair (meaningful while it touches).
+    pub onset: Vec<ContactOnset>,
     /// Ball-ball contact events that ended during the last step.
     pub events: Vec<ContactEvent>,
     /// Number of touching pairs at the last force evaluation.
     pub touching: usize,
-}
-
-/// A touching contact carried across a rebuild: the second ball's new index and state.
-#[derive(Clone, Copy, Debug)]
-struct Carried {
-    hi: u32,
-    state: ContactState,
 }
 
 /// The Verlet neighbour list.
@@ -215,11 +215,16 @@ struct Carried {
 pub struct NeighborList {
     /// The chunks, in ball order.
     pub chunks: Vec<PairChunk>,
-    /// Pairs where ball i is second: `rev[rev_start[i]..rev_start[i + 1]]`, each as
-    /// (chunk, pair index within the chunk).
+    /// Per pair (global index): force and torque on its second ball from the last force
+    /// evaluation. Entries of non-touching pairs are zero.
+    pub out: Vec<PairOut>,
+    /// Per ball: the summed force and torque of the pairs where it is the first ball.
+    pub own: Vec<PairOut>,
+    /// Pairs where ball i is second: `rev[rev_start[i]..rev_start[i + 1]]`, global pair
+    /// indices.
     pub rev_start: Vec<u32>,
     /// See `rev_start`.
-    pub rev: Vec<(u32, u32)>,
+    pub rev: Vec<u32>,
     /// Ball positions at the last rebuild [m].
     pub x_build: Vec<Vec3>,
     /// Skin: extra gap below which pairs are listed [m].
@@ -233,14 +238,16 @@ pub struct NeighborList {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
-    carry_start: Vec<u32>,
-    carry: Vec<Carried>,
+    old_chunks: Vec<PairChunk>,
+    old_of: Vec<u32>,
+    new_of: Vec<u32>,
+    fill: Vec<u32>,
 }
 
 /// Contacts that were touching before a rebuild but are no longer listed (they
 /// separated during the step that triggered the rebuild): (first index, second index,
-/// state), with new indices.
-pub type LostContacts = Vec<(u32, u32, ContactState)>;
+/// state, onset), with new indices.
+pub type LostContacts = Vec<(u32, u32, ContactState, ContactOnset)>;
 
 impl NeighborList {
     /// An empty list over `grid` with the given skin [m]; `periodic_len` is the axial
@@ -248,6 +255,8 @@ impl NeighborList {
     pub fn new(grid: CellGrid, skin: f64, periodic_len: Option<f64>) -> NeighborList {
         NeighborList {
             chunks: Vec::new(),
+            out: Vec::new(),
+            own: Vec::new(),
             rev_start: Vec::new(),
             rev: Vec::new(),
             x_build: Vec::new(),
@@ -259,8 +268,10 @@ impl NeighborList {
             cell_of: Vec::new(),
             cell_start: Vec::new(),
             cell_items: Vec::new(),
-            carry_start: Vec::new(),
-            carry: Vec::new(),
+            old_chunks: Vec::new(),
+            old_of: Vec::new(),
+            new_of: Vec::new(),
+            fill: Vec::new(),
         }
     }
 
@@ -311,10 +322,11 @@ impl NeighborList {
             self.cell_start[c + 1] += self.cell_start[c];
         }
         self.cell_items.resize(n, 0);
-        let mut fill = self.cell_start.clone();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.cell_start);
         for (i, &c) in self.cell_of.iter().enumerate() {
-            self.cell_items[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+            self.cell_items[self.fill[c as usize] as usize] = i as u32;
+            self.fill[c as usize] += 1;
         }
         Ok(())
     }
@@ -326,74 +338,33 @@ impl NeighborList {
     pub fn rebuild(&mut self, p: &mut Particles, sort: bool) -> Result<LostContacts, BallEscaped> {
         let n = p.len();
         self.bin(p)?;
-        // old index -> new index
-        let mut inv: Option<Vec<u32>> = None;
+        // new index -> old index (identity without a sort) and its inverse
+        self.old_of.clear();
+        self.old_of.extend(0..n as u32);
         if sort {
-            let mut order: Vec<u32> = (0..n as u32).collect();
             let rank = &self.grid.rank;
             let cell_of = &self.cell_of;
-            order.sort_by_key(|&i| (rank[cell_of[i as usize] as usize], i));
-            p.permute(&order);
-            let mut iv = vec![0u32; n];
-            for (new, &old) in order.iter().enumerate() {
-                iv[old as usize] = new as u32;
-            }
-            inv = Some(iv);
+            self.old_of
+                .sort_unstable_by_key(|&i| (rank[cell_of[i as usize] as usize], i));
+            p.permute(&self.old_of);
             self.bin(p)?;
             self.sorts += 1;
         }
-
-        // carry touching contacts, bucketed by the new lower index
-        self.carry_start.clear();
-        self.carry_start.resize(n + 1, 0);
-        let map = |i: u32| inv.as_ref().map_or(i, |v| v[i as usize]);
-        let mut tmp: Vec<(u32, u32, ContactState)> = Vec::new();
-        for ch in &self.chunks {
-            for k in 0..ch.count {
-                let i = (ch.first + k) as u32;
-                for q in ch.start[k] as usize..ch.start[k + 1] as usize {
-                    let s = &ch.state[q];
-                    if s.touching {
-                        let (a, b) = (map(i), map(ch.j[q]));
-                        if a < b {
-                            tmp.push((a, b, *s));
-                        } else {
-                            tmp.push((b, a, s.swapped()));
-                        }
-                    }
-                }
-            }
-        }
-        for &(lo, _, _) in &tmp {
-            self.carry_start[lo as usize + 1] += 1;
-        }
-        for i in 0..n {
-            self.carry_start[i + 1] += self.carry_start[i];
-        }
-        self.carry.clear();
-        self.carry.resize(
-            tmp.len(),
-            Carried {
-                hi: 0,
-                state: ContactState::default(),
-            },
-        );
-        {
-            let mut fill = self.carry_start.clone();
-            for &(lo, hi, s) in &tmp {
-                self.carry[fill[lo as usize] as usize] = Carried { hi, state: s };
-                fill[lo as usize] += 1;
-            }
+        self.new_of.resize(n, 0);
+        for (new, &old) in self.old_of.iter().enumerate() {
+            self.new_of[old as usize] = new as u32;
         }
 
-        // rebuild the chunks in parallel
+        // the previous lists become the lookup table of touching contacts
+        std::mem::swap(&mut self.chunks, &mut self.old_chunks);
+        let old_touching: usize = self.old_chunks.iter().map(|c| c.touching).sum();
         let nchunks = n.div_ceil(CHUNK);
         self.chunks.resize_with(nchunks, PairChunk::default);
         let grid = &self.grid;
         let cell_start = &self.cell_start;
         let cell_items = &self.cell_items;
-        let carry_start = &self.carry_start;
-        let carry = &self.carry;
+        let old_chunks = &self.old_chunks;
+        let old_of = &self.old_of;
         let body: &[Body] = &p.body;
         let props = &p.props;
         let skin = self.skin;
@@ -407,7 +378,9 @@ impl NeighborList {
                 ch.count = CHUNK.min(n - ch.first);
                 ch.start.clear();
                 ch.j.clear();
+                ch.touch.clear();
                 ch.state.clear();
+                ch.onset.clear();
                 ch.events.clear();
                 ch.start.push(0);
                 let mut found = 0usize;
@@ -416,12 +389,11 @@ impl NeighborList {
                     let ri = props[i].radius;
                     let cc = grid.coords(xi).expect("binned above");
                     grid.for_each_neighbour_cell(cc, |cell| {
-                        for &j in
-                            &cell_items[cell_start[cell] as usize..cell_start[cell + 1] as usize]
-                        {
-                            if j as usize <= i {
-                                continue;
-                            }
+                        // items are in index order within a cell: skip those <= i at once
+                        let items =
+                            &cell_items[cell_start[cell] as usize..cell_start[cell + 1] as usize];
+                        let from = items.partition_point(|&j| j as usize <= i);
+                        for &j in &items[from..] {
                             let mut d = body[j as usize].x - xi;
                             if let Some(l) = period {
                                 if d.z > 0.5 * l {
@@ -439,46 +411,68 @@ impl NeighborList {
                     // deterministic order within a ball's list, independent of cell layout
                     let s0 = *ch.start.last().unwrap() as usize;
                     ch.j[s0..].sort_unstable();
+                    let oi = old_of[i];
                     for q in s0..ch.j.len() {
-                        let j = ch.j[q];
-                        let bucket = &carry[carry_start[i] as usize..carry_start[i + 1] as usize];
-                        let st = match bucket.iter().find(|c| c.hi == j) {
-                            Some(c) => {
+                        let oj = old_of[ch.j[q] as usize];
+                        match old_touching_state(old_chunks, oi, oj) {
+                            Some((s, o)) => {
                                 found += 1;
-                                c.state
+                                ch.touch.push(1);
+                                ch.state.push(s);
+                                ch.onset.push(o);
                             }
-                            None => ContactState::default(),
-                        };
-                        ch.state.push(st);
+                            None => {
+                                ch.touch.push(0);
+                                ch.state.push(ContactState::default());
+                                ch.onset.push(ContactOnset::default());
+                            }
+                        }
                     }
                     ch.start.push(ch.j.len() as u32);
                 }
-                let np = ch.j.len();
-                ch.out_f.clear();
-                ch.out_f.resize(np, Vec3::ZERO);
-                ch.out_t.clear();
-                ch.out_t.resize(np, Vec3::ZERO);
-                ch.own_f.clear();
-                ch.own_f.resize(ch.count, Vec3::ZERO);
-                ch.own_t.clear();
-                ch.own_t.resize(ch.count, Vec3::ZERO);
+                ch.touching = found;
                 found
             })
             .sum();
 
+        // touching contacts that are no longer listed separated on the last step
         let mut lost = Vec::new();
-        if found != self.carry.len() {
-            for (lo, hi, s) in tmp {
-                let c = &self.chunks[lo as usize / CHUNK];
-                let k = lo as usize - c.first;
-                let listed = c.j[c.start[k] as usize..c.start[k + 1] as usize].contains(&hi);
-                if !listed {
-                    lost.push((lo, hi, s));
+        if found != old_touching {
+            for och in &self.old_chunks {
+                for k in 0..och.count {
+                    let oi = (och.first + k) as u32;
+                    for q in och.start[k] as usize..och.start[k + 1] as usize {
+                        if och.touch[q] == 0 {
+                            continue;
+                        }
+                        let (a, b) = (self.new_of[oi as usize], self.new_of[och.j[q] as usize]);
+                        let (lo, hi) = (a.min(b), a.max(b));
+                        let c = &self.chunks[lo as usize / CHUNK];
+                        let kk = lo as usize - c.first;
+                        if c.j[c.start[kk] as usize..c.start[kk + 1] as usize]
+                            .binary_search(&hi)
+                            .is_err()
+                        {
+                            let (mut s, mut o) = (och.state[q], och.onset[q]);
+                            if a > b {
+                                swap_roles(&mut s, &mut o);
+                            }
+                            lost.push((lo, hi, s, o));
+                        }
+                    }
                 }
             }
         }
 
-        // transposed index
+        // global pair numbering, force buffers and the transposed index
+        let mut base = 0usize;
+        for ch in self.chunks.iter_mut() {
+            ch.base = base;
+            base += ch.j.len();
+        }
+        self.out.clear();
+        self.out.resize(base, PairOut::default());
+        self.own.resize(n, PairOut::default());
         self.rev_start.clear();
         self.rev_start.resize(n + 1, 0);
         for ch in &self.chunks {
@@ -489,12 +483,13 @@ impl NeighborList {
         for i in 0..n {
             self.rev_start[i + 1] += self.rev_start[i];
         }
-        self.rev.resize(self.rev_start[n] as usize, (0, 0));
-        let mut fill = self.rev_start.clone();
-        for (c, ch) in self.chunks.iter().enumerate() {
+        self.rev.resize(self.rev_start[n] as usize, 0);
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.rev_start);
+        for ch in &self.chunks {
             for (q, &j) in ch.j.iter().enumerate() {
-                self.rev[fill[j as usize] as usize] = (c as u32, q as u32);
-                fill[j as usize] += 1;
+                self.rev[self.fill[j as usize] as usize] = (ch.base + q) as u32;
+                self.fill[j as usize] += 1;
             }
         }
 
@@ -503,6 +498,28 @@ impl NeighborList {
         self.rebuilds += 1;
         Ok(lost)
     }
+}
+
+/// The state of the pair of old indices (a, b) if it was touching in `old` (springs
+/// oriented from a to b).
+#[inline]
+fn old_touching_state(old: &[PairChunk], a: u32, b: u32) -> Option<(ContactState, ContactOnset)> {
+    let (lo, hi) = (a.min(b), a.max(b));
+    let c = old.get(lo as usize / CHUNK)?;
+    let k = lo as usize - c.first;
+    if k >= c.count {
+        return None;
+    }
+    let range = c.start[k] as usize..c.start[k + 1] as usize;
+    let q = range.start + c.j[range].binary_search(&hi).ok()?;
+    if c.touch[q] == 0 {
+        return None;
+    }
+    let (mut s, mut o) = (c.state[q], c.onset[q]);
+    if a > b {
+        swap_roles(&mut s, &mut o);
+    }
+    Some((s, o))
 }
 
 #[cfg(test)]
@@ -585,7 +602,7 @@ mod tests {
                 let i = ch.first + k;
                 for q in ch.start[k] as usize..ch.start[k + 1] as usize {
                     let j = ch.j[q] as usize;
-                    ch.state[q].touching = true;
+                    ch.touch[q] = 1;
                     ch.state[q].xi = Vec3::new(p.props[i].id as f64, p.props[j].id as f64, 0.0);
                 }
             }
@@ -599,7 +616,7 @@ mod tests {
                 for q in ch.start[k] as usize..ch.start[k + 1] as usize {
                     let j = ch.j[q] as usize;
                     let s = &ch.state[q];
-                    assert!(s.touching);
+                    assert_eq!(ch.touch[q], 1);
                     let (a, b) = (p.props[i].id as f64, p.props[j].id as f64);
                     // same orientation keeps xi, a swap reverses it
                     if s.xi.x >= 0.0 {

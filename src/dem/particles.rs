@@ -11,7 +11,7 @@
 //! The order of the arrays changes when the neighbour search re-sorts balls by cell for
 //! cache locality; a ball's `id` never changes and names it in contact events.
 
-use super::contact::ContactState;
+use super::contact::{ContactOnset, ContactState};
 use super::geometry::MAX_WALL_HITS;
 use super::vec3::Vec3;
 
@@ -49,6 +49,10 @@ pub struct BallProps {
     pub inv_mass: f64,
     /// 1 / moment of inertia (2/5 m r^2) [1/(kg m^2)].
     pub inv_inertia: f64,
+    /// Mass [kg].
+    pub mass: f64,
+    /// Moment of inertia 2/5 m r^2 [kg m^2].
+    pub inertia: f64,
     /// Index of the ball's size class (row of the contact-law table).
     pub class: u32,
     /// Persistent id (0..n, the order of creation).
@@ -60,18 +64,16 @@ pub struct BallProps {
 pub struct WallSlot {
     /// Wall element code ([`super::geometry::WallId`]).
     pub wall: u32,
-    /// Springs and event totals.
+    /// Spring and event totals.
     pub state: ContactState,
+    /// Onset record.
+    pub onset: ContactOnset,
 }
 
-/// The wall contacts of one ball (at most [`MAX_WALL_HITS`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct WallSlots {
-    /// Number of slots in use.
-    pub len: u8,
-    /// The slots; only the first `len` are meaningful.
-    pub slots: [WallSlot; MAX_WALL_HITS],
-}
+/// The wall contacts of one ball (at most [`MAX_WALL_HITS`]); how many are in use is
+/// kept apart in [`Particles::wall_len`], so that balls away from the walls never
+/// touch this large record.
+pub type WallSlots = [WallSlot; MAX_WALL_HITS];
 
 /// A ball size class.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -93,6 +95,8 @@ pub struct Particles {
     pub props: Vec<BallProps>,
     /// Wall contacts.
     pub walls: Vec<WallSlots>,
+    /// Number of wall contacts in use per ball (the first entries of `walls`).
+    pub wall_len: Vec<u8>,
     /// Integrator state.
     pub half: Vec<HalfStep>,
 }
@@ -120,22 +124,25 @@ impl Particles {
             radius,
             inv_mass: 1.0 / mass,
             inv_inertia: 1.0 / (0.4 * mass * radius * radius),
+            mass,
+            inertia: 0.4 * mass * radius * radius,
             class,
             id,
         });
         self.walls.push(WallSlots::default());
+        self.wall_len.push(0);
         self.half.push(HalfStep::default());
         id
     }
 
     /// Mass of ball `i` [kg].
     pub fn mass(&self, i: usize) -> f64 {
-        1.0 / self.props[i].inv_mass
+        self.props[i].mass
     }
 
     /// Total mass of the charge [kg].
     pub fn total_mass_kg(&self) -> f64 {
-        self.props.iter().map(|p| 1.0 / p.inv_mass).sum()
+        self.props.iter().map(|p| p.mass).sum()
     }
 
     /// Index of the ball with persistent id `id` (a linear search; for tests and tools).
@@ -148,7 +155,7 @@ impl Particles {
         self.body
             .iter()
             .zip(&self.props)
-            .map(|(b, p)| 0.5 * (b.v.norm2() / p.inv_mass + b.w.norm2() / p.inv_inertia))
+            .map(|(b, p)| 0.5 * (b.v.norm2() * p.mass + b.w.norm2() * p.inertia))
             .sum()
     }
 
@@ -161,6 +168,7 @@ impl Particles {
         apply(&mut self.body, order);
         apply(&mut self.props, order);
         apply(&mut self.walls, order);
+        apply(&mut self.wall_len, order);
         apply(&mut self.half, order);
     }
 }

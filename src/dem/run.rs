@@ -19,7 +19,7 @@ use super::contact::ContactCoefficients;
 use super::events::{ContactEvent, ContactEventHandler, EventTotals, NoEvents};
 use super::fill::{filling_of, place_balls, size_classes, FillError};
 use super::material::{effective_youngs_modulus, hertz_contact_duration_s};
-use super::measure::{charge_inclination_deg, ChargeProfile, TorqueStats};
+use super::measure::{charge_inclination_deg, ChargeProfile, TorqueStats, PROFILE_INTERVAL_S};
 use super::particles::SizeClass;
 use super::vec3::Vec3;
 use super::world::{ContactSetup, ContactTable, DemWorld, StageTimes, StepError, WorldParams};
@@ -221,8 +221,8 @@ pub struct RunOutput {
     pub summary: RunSummary,
     /// Time series.
     pub samples: Vec<Sample>,
-    /// Charge profile: (bin centre [deg], time-averaged solid fraction of the layer next
-    /// to the shell [-]).
+    /// Charge profile: (bin centre [deg], occupancy of the four-diameter layer next to
+    /// the shell relative to its 210-270 degree plateau [-]).
     pub charge_profile: Vec<(f64, f64)>,
 }
 
@@ -323,7 +323,7 @@ pub fn run_prepared(
     let settle_steps = (case.settle_s / dt).round() as u64;
     let warm_steps = (case.warmup_revolutions * steps_per_rev).round() as u64;
     let meas_steps = ((case.revolutions * steps_per_rev).round() as u64).max(1);
-    let profile_every = 2 * steps_per_sample;
+    let profile_every = ((PROFILE_INTERVAL_S / dt).round() as u64).max(1);
 
     let mut samples = Vec::new();
     let mut interval = TorqueStats::default();
@@ -432,8 +432,7 @@ pub fn run_prepared(
     let mut stats = TorqueStats::default();
     let mut halves = [TorqueStats::default(), TorqueStats::default()];
     let d_max = case.sizes.iter().map(|s| s.0).fold(0.0, f64::max);
-    let layer_area = case.geometry.shell_area_m2() - shrunk_area(case, d_max);
-    let mut profile = ChargeProfile::new(180, d_max, layer_area, case.geometry.length_m);
+    let mut profile = ChargeProfile::new(4.0 * d_max);
     let mut totals = EventTotals::default();
     let (mut sum_bc, mut sum_wc) = (0.0, 0.0);
     let (mut incl_sum, mut incl_n) = (0.0, 0u64);
@@ -552,29 +551,17 @@ pub fn run_prepared(
         },
         stage_times: world.stage_times(),
     };
-    let frac = profile.solid_fraction();
-    let charge_profile = frac
+    let charge_profile = profile
+        .occupancy()
         .iter()
         .enumerate()
-        .map(|(k, &f)| ((k as f64 + 0.5) * 2.0, f))
+        .map(|(k, &f)| (k as f64 + 0.5, f))
         .collect();
     Ok(RunOutput {
         summary,
         samples,
         charge_profile,
     })
-}
-
-/// Cross-section area of the shell shrunk inwards by `d` (the inner edge of the
-/// measuring layer) [m^2].
-fn shrunk_area(case: &DemCase, d: f64) -> f64 {
-    use super::geometry::Shell;
-    match case.geometry.shell {
-        Shell::Cylinder { radius_m } => PI * (radius_m - d).powi(2),
-        Shell::Polygon { sides, apothem_m } => {
-            sides as f64 * (apothem_m - d).powi(2) * (PI / sides as f64).tan()
-        }
-    }
 }
 
 /// Duration of the shortest Hertz contact (smallest ball, ball-ball or ball-wall) at

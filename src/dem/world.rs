@@ -34,13 +34,13 @@
 //! - DOMAIN.md section 8 (D11, D12); L. Verlet, Phys. Rev. 159 (1967) 98.
 
 use super::contact::{
-    hertz_mindlin, ContactCoefficients, ContactKinematics, ContactState, PairBodies, PairLaw,
-    RollingLever, RollingModel,
+    hertz_mindlin, ContactCoefficients, ContactKinematics, ContactOnset, ContactState, PairBodies,
+    PairLaw, RollingLever, RollingModel,
 };
 use super::events::{ContactEvent, ContactEventHandler, PairKind, Partner};
 use super::geometry::{DrumGeometry, WallFrame, WallHit, WallId, MAX_WALL_HITS};
 use super::material::{effective_shear_modulus, effective_youngs_modulus, Material};
-use super::neighbor::{BallEscaped, CellGrid, NeighborList, PairChunk, CHUNK};
+use super::neighbor::{BallEscaped, CellGrid, NeighborList, PairChunk, PairOut, CHUNK};
 use super::particles::{BallProps, Body, HalfStep, Particles, WallSlot, WallSlots};
 use super::vec3::Vec3;
 use rayon::prelude::*;
@@ -215,53 +215,68 @@ pub struct DemWorld {
     times: StageTimes,
 }
 
+#[allow(clippy::too_many_arguments)] // a record assembled from its parts, two call sites
+fn event(
+    kind: PairKind,
+    p: &BallProps,
+    partner: Partner,
+    partner_radius_m: f64,
+    law: &PairLaw,
+    s: &ContactState,
+    o: &ContactOnset,
+    t: f64,
+) -> ContactEvent {
+    ContactEvent {
+        kind,
+        ball: p.id,
+        partner,
+        radius_m: p.radius,
+        partner_radius_m,
+        reduced_mass_kg: law.m_eff,
+        onset_time_s: o.onset_time_s,
+        end_time_s: t,
+        approach_speed_m_s: o.approach_speed_m_s,
+        impact_energy_j: 0.5 * law.m_eff * o.approach_speed_m_s * o.approach_speed_m_s,
+        normal_dissipated_j: s.normal_j,
+        tangential_dissipated_j: s.tangential_j,
+        rolling_dissipated_j: s.rolling_j,
+        max_overlap_m: s.max_overlap_m,
+        max_normal_force_n: s.max_normal_force_n,
+        position_m: o.position_m,
+    }
+}
+
 fn pair_event(
     pi: &BallProps,
     pj: &BallProps,
     law: &PairLaw,
     s: &ContactState,
+    o: &ContactOnset,
     t: f64,
 ) -> ContactEvent {
-    ContactEvent {
-        kind: PairKind::BallBall,
-        ball: pi.id,
-        partner: Partner::Ball(pj.id),
-        radius_m: pi.radius,
-        partner_radius_m: pj.radius,
-        reduced_mass_kg: law.m_eff,
-        onset_time_s: s.ev.onset_time_s,
-        end_time_s: t,
-        approach_speed_m_s: s.ev.approach_speed_m_s,
-        impact_energy_j: 0.5 * law.m_eff * s.ev.approach_speed_m_s * s.ev.approach_speed_m_s,
-        normal_dissipated_j: s.ev.normal_j,
-        tangential_dissipated_j: s.ev.tangential_j,
-        rolling_dissipated_j: s.ev.rolling_j,
-        max_overlap_m: s.ev.max_overlap_m,
-        max_normal_force_n: s.ev.max_normal_force_n,
-        position_m: s.ev.position_m,
-    }
+    event(
+        PairKind::BallBall,
+        pi,
+        Partner::Ball(pj.id),
+        pj.radius,
+        law,
+        s,
+        o,
+        t,
+    )
 }
 
 fn wall_event(p: &BallProps, law: &PairLaw, slot: &WallSlot, t: f64) -> ContactEvent {
-    let s = &slot.state;
-    ContactEvent {
-        kind: WallId::kind(slot.wall),
-        ball: p.id,
-        partner: Partner::Wall(slot.wall),
-        radius_m: p.radius,
-        partner_radius_m: f64::INFINITY,
-        reduced_mass_kg: law.m_eff,
-        onset_time_s: s.ev.onset_time_s,
-        end_time_s: t,
-        approach_speed_m_s: s.ev.approach_speed_m_s,
-        impact_energy_j: 0.5 * law.m_eff * s.ev.approach_speed_m_s * s.ev.approach_speed_m_s,
-        normal_dissipated_j: s.ev.normal_j,
-        tangential_dissipated_j: s.ev.tangential_j,
-        rolling_dissipated_j: s.ev.rolling_j,
-        max_overlap_m: s.ev.max_overlap_m,
-        max_normal_force_n: s.ev.max_normal_force_n,
-        position_m: s.ev.position_m,
-    }
+    event(
+        WallId::kind(slot.wall),
+        p,
+        Partner::Wall(slot.wall),
+        f64::INFINITY,
+        law,
+        &slot.state,
+        &slot.onset,
+        t,
+    )
 }
 
 impl DemWorld {
@@ -408,13 +423,13 @@ impl DemWorld {
             if sort {
                 self.last_sort_step = Some(self.steps);
             }
-            for (a, b, s) in lost {
+            for (a, b, s, o) in lost {
                 let (pa, pb) = (
                     &self.particles.props[a as usize],
                     &self.particles.props[b as usize],
                 );
                 let law = self.laws.ball_ball(pa.class, pb.class);
-                events.handle_contact_event(&pair_event(pa, pb, law, &s, t));
+                events.handle_contact_event(&pair_event(pa, pb, law, &s, &o, t));
             }
             self.max_disp2 = 0.0;
         }
@@ -430,10 +445,24 @@ impl DemWorld {
             } else {
                 None
             };
-            self.nlist
-                .chunks
+            let NeighborList {
+                chunks, out, own, ..
+            } = &mut self.nlist;
+            // each chunk's contiguous range of the global pair buffer
+            let mut outs: Vec<&mut [PairOut]> = Vec::with_capacity(chunks.len());
+            let mut rest: &mut [PairOut] = out;
+            for ch in chunks.iter() {
+                let (a, b) = rest.split_at_mut(ch.j.len());
+                outs.push(a);
+                rest = b;
+            }
+            chunks
                 .par_iter_mut()
-                .for_each(|ch| pair_forces(ch, body, props, laws, period, dt, t));
+                .zip(outs.into_par_iter())
+                .zip(own.par_chunks_mut(CHUNK))
+                .for_each(|((ch, out), own)| {
+                    pair_forces(ch, out, own, body, props, laws, period, dt, t)
+                });
         }
         let t2 = Instant::now();
 
@@ -444,6 +473,7 @@ impl DemWorld {
                 body,
                 props,
                 walls,
+                wall_len,
                 half,
             } = &mut self.particles;
             let props: &[BallProps] = props;
@@ -462,14 +492,16 @@ impl DemWorld {
                 .zip(body.par_chunks_mut(CHUNK))
                 .zip(half.par_chunks_mut(CHUNK))
                 .zip(walls.par_chunks_mut(CHUNK))
+                .zip(wall_len.par_chunks_mut(CHUNK))
                 .enumerate()
-                .for_each(|(c, (((out, bodies), halves), slots))| {
+                .for_each(|(c, ((((out, bodies), halves), slots), slot_len))| {
                     let chunk = ChunkMut {
                         c,
                         out,
                         bodies,
                         halves,
                         slots,
+                        slot_len,
                     };
                     integrate_chunk(chunk, props, nl, laws, frame, gravity, period, dt, first, t)
                 });
@@ -511,10 +543,17 @@ impl DemWorld {
     }
 }
 
-/// Ball-ball forces of one chunk of the half list.
+/// Ball-ball forces of one chunk of the half list: `out` is the chunk's range of the
+/// per-pair buffer (force on the second ball), `own` its balls' sums as first ball.
+#[allow(clippy::too_many_arguments)] // one call site; the arguments are the step's inputs
+// k and q each index several parallel arrays (CSR offsets, flags, states, buffers):
+// indices say that more clearly than zipped iterators
+#[allow(clippy::needless_range_loop)]
 #[inline(never)]
 fn pair_forces(
     ch: &mut PairChunk,
+    out: &mut [PairOut],
+    own: &mut [PairOut],
     body: &[Body],
     props: &[BallProps],
     laws: &ContactTable,
@@ -544,18 +583,20 @@ fn pair_forces(
             }
             let r2 = d.norm2();
             let rs = pi.radius + pj.radius;
-            let state = &mut ch.state[q];
             if r2 >= rs * rs {
-                if state.touching {
+                if ch.touch[q] != 0 {
+                    // separation: close the event, clear the pair's force
                     let law = laws.ball_ball(pi.class, pj.class);
-                    ch.events.push(pair_event(&pi, pj, law, state, t));
-                    *state = ContactState::default();
+                    ch.events
+                        .push(pair_event(&pi, pj, law, &ch.state[q], &ch.onset[q], t));
+                    ch.touch[q] = 0;
+                    out[q] = PairOut::default();
                 }
-                ch.out_f[q] = Vec3::ZERO;
-                ch.out_t[q] = Vec3::ZERO;
                 continue;
             }
             touching += 1;
+            let onset = ch.touch[q] == 0;
+            ch.touch[q] = 1;
             let dist = r2.sqrt();
             let n = d * (1.0 / dist);
             let delta = rs - dist;
@@ -573,14 +614,15 @@ fn pair_forces(
                 w_b: bj.w,
                 point: bi.x + n * la,
             };
-            let out = hertz_mindlin(law, &kin, state, dt, t);
-            fsum += out.force_a;
-            tsum += out.torque_a;
-            ch.out_f[q] = -out.force_a;
-            ch.out_t[q] = out.torque_b;
+            let o = hertz_mindlin(law, &kin, &mut ch.state[q], &mut ch.onset[q], onset, dt, t);
+            fsum += o.force_a;
+            tsum += o.torque_a;
+            out[q] = PairOut {
+                f: -o.force_a,
+                t: o.torque_b,
+            };
         }
-        ch.own_f[k] = fsum;
-        ch.own_t[k] = tsum;
+        own[k] = PairOut { f: fsum, t: tsum };
     }
     ch.touching = touching;
 }
@@ -592,6 +634,7 @@ struct ChunkMut<'a> {
     bodies: &'a mut [Body],
     halves: &'a mut [HalfStep],
     slots: &'a mut [WallSlots],
+    slot_len: &'a mut [u8],
 }
 
 /// Gather, wall contacts and leapfrog update of one chunk of balls.
@@ -615,6 +658,7 @@ fn integrate_chunk(
         bodies,
         halves,
         slots,
+        slot_len,
     } = chunk;
     out.events.clear();
     out.drive_torque = 0.0;
@@ -622,44 +666,44 @@ fn integrate_chunk(
     out.max_disp2 = 0.0;
     out.wall_contacts = 0;
     out.dropped = 0;
-    let own = &nl.chunks[c];
     let omega = frame.omega();
     let mut hits = [WallHit::default(); MAX_WALL_HITS];
-    for (k, ((b, hs), ws)) in bodies
+    for (k, (((b, hs), ws), wlen)) in bodies
         .iter_mut()
         .zip(halves.iter_mut())
         .zip(slots.iter_mut())
+        .zip(slot_len.iter_mut())
         .enumerate()
     {
         let i = c * CHUNK + k;
         let p = &props[i];
-        let mut f = own.own_f[k];
-        let mut tq = own.own_t[k];
-        for &(cc, q) in &nl.rev[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
-            let ch = &nl.chunks[cc as usize];
-            f += ch.out_f[q as usize];
-            tq += ch.out_t[q as usize];
+        let mut f = nl.own[i].f;
+        let mut tq = nl.own[i].t;
+        for &q in &nl.rev[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
+            let o = &nl.out[q as usize];
+            f += o.f;
+            tq += o.t;
         }
-        f += gravity * (1.0 / p.inv_mass);
+        f += gravity * p.mass;
 
         // walls
         let nh = frame.hits(b.x, p.radius, &mut hits);
-        if nh > 0 || ws.len > 0 {
+        if nh > 0 || *wlen > 0 {
             let stored = nh.min(MAX_WALL_HITS);
             out.dropped += (nh - stored) as u64;
             let mut seen = [false; MAX_WALL_HITS];
             let law = laws.ball_wall(p.class);
             for h in &hits[..stored] {
-                let len = ws.len as usize;
-                let s = match ws.slots[..len].iter().position(|s| s.wall == h.id) {
-                    Some(s) => s,
+                let len = *wlen as usize;
+                let (s, onset) = match ws[..len].iter().position(|s| s.wall == h.id) {
+                    Some(s) => (s, false),
                     None => {
-                        ws.slots[len] = WallSlot {
+                        ws[len] = WallSlot {
                             wall: h.id,
-                            state: ContactState::default(),
+                            ..WallSlot::default()
                         };
-                        ws.len += 1;
-                        len
+                        *wlen += 1;
+                        (len, true)
                     }
                 };
                 seen[s] = true;
@@ -676,7 +720,8 @@ fn integrate_chunk(
                     w_b: omega,
                     point,
                 };
-                let o = hertz_mindlin(law, &kin, &mut ws.slots[s].state, dt, t);
+                let slot = &mut ws[s];
+                let o = hertz_mindlin(law, &kin, &mut slot.state, &mut slot.onset, onset, dt, t);
                 f += o.force_a;
                 tq += o.torque_a;
                 out.drive_torque -= point.cross(o.force_a).z + o.rolling_a.z;
@@ -684,15 +729,15 @@ fn integrate_chunk(
             out.wall_contacts += stored;
             // close the contacts that ended, keep the others in order
             let mut w = 0usize;
-            for (s, &kept) in seen.iter().enumerate().take(ws.len as usize) {
+            for (s, &kept) in seen.iter().enumerate().take(*wlen as usize) {
                 if kept {
-                    ws.slots[w] = ws.slots[s];
+                    ws[w] = ws[s];
                     w += 1;
                 } else {
-                    out.events.push(wall_event(p, law, &ws.slots[s], t));
+                    out.events.push(wall_event(p, law, &ws[s], t));
                 }
             }
-            ws.len = w as u8;
+            *wlen = w as u8;
         }
 
         // leapfrog: v(t - dt/2) -> v(t + dt/2), x(t) -> x(t + dt); the first step
@@ -707,7 +752,7 @@ fn integrate_chunk(
         // kinetic energy at t, from the mean of the two half-step velocities
         let v_now = vh - a * (0.5 * dt);
         let w_now = wh - alpha * (0.5 * dt);
-        out.kinetic += 0.5 * (v_now.norm2() / p.inv_mass + w_now.norm2() / p.inv_inertia);
+        out.kinetic += 0.5 * (v_now.norm2() * p.mass + w_now.norm2() * p.inertia);
         hs.v = vh;
         hs.w = wh;
         b.x += vh * dt;

@@ -29,9 +29,15 @@ impl ContactEventHandler for ShellSeparations {
     }
 }
 
+/// A shell separation: its time and the ball's centre right after it.
+struct Separation {
+    time_s: f64,
+    at: Vec3,
+}
+
 /// Runs the ball for `duration` s at `frac` of the critical speed; returns the shell
 /// separations and the highest point reached.
-fn carry(frac: f64, duration: f64) -> (Vec<ContactEvent>, f64) {
+fn carry(frac: f64, duration: f64) -> (Vec<Separation>, f64) {
     let rc = R - D / 2.0;
     let omega = frac * (9.81 / rc).sqrt();
     let g = DrumGeometry::cylinder(2.0 * R, 0.05)
@@ -56,13 +62,20 @@ fn carry(frac: f64, duration: f64) -> (Vec<ContactEvent>, f64) {
     w.set_drum_omega_z(-omega);
     let v0 = w.wall_frame().wall_velocity(x);
     set_velocity(&mut w, 0, v0);
-    let mut sep = ShellSeparations::default();
+    let mut ev = ShellSeparations::default();
+    let mut sep = Vec::new();
     let mut top: f64 = -1.0;
     while w.time_s() < duration {
-        w.step(&mut sep).unwrap();
+        w.step(&mut ev).unwrap();
+        for e in ev.0.drain(..) {
+            sep.push(Separation {
+                time_s: e.end_time_s,
+                at: position(&w, 0),
+            });
+        }
         top = top.max(position(&w, 0).y);
     }
-    (sep.0, top)
+    (sep, top)
 }
 
 /// theta where N = 0 (degrees), by bisection on (90, 180).
@@ -90,8 +103,12 @@ fn detachment_angle_deg(frac: f64) -> f64 {
 #[test]
 fn above_critical_speed_the_ball_stays_on_the_shell() {
     let (sep, top) = carry(1.3, 1.6);
-    let late: Vec<_> = sep.iter().filter(|e| e.end_time_s > 0.02).collect();
-    assert!(late.is_empty(), "left the shell: {late:?}");
+    let late: Vec<f64> = sep
+        .iter()
+        .filter(|e| e.time_s > 0.02)
+        .map(|e| e.time_s)
+        .collect();
+    assert!(late.is_empty(), "left the shell at t = {late:?} s");
     assert!(top > R - D, "the ball went over the top: highest y = {top}");
 }
 
@@ -101,9 +118,9 @@ fn below_critical_speed_the_ball_leaves_at_the_force_balance_angle() {
         let (sep, _) = carry(frac, 0.8);
         let first = sep
             .iter()
-            .find(|e| e.end_time_s > 0.02)
+            .find(|e| e.time_s > 0.02)
             .unwrap_or_else(|| panic!("never left the shell at {frac} of critical"));
-        let p = first.position_m;
+        let p = first.at;
         let theta = p.y.atan2(p.x).to_degrees().rem_euclid(360.0);
         let want = detachment_angle_deg(frac);
         assert!(

@@ -5,8 +5,8 @@
 //!   `grindkin::dem::run::RunSummary`);
 //! - `timeseries.csv`: one row per sampling interval (torque, power, kinetic energy,
 //!   contacts);
-//! - `charge_profile.csv`: time-averaged solid fraction next to the shell by angle, the
-//!   data behind the shoulder and toe;
+//! - `charge_profile.csv`: occupancy of the layer next to the shell by angle, the data
+//!   behind the shoulder and toe;
 //! - `case.json`: the validated case with every default filled in.
 //!
 //! Each file is written to a temporary name in DIR and renamed, so a crash never leaves
@@ -170,7 +170,7 @@ fn run_one(config: &Path, out: &Path, threads: Option<usize>) -> anyhow::Result<
     write_atomic(out, "timeseries.csv", &w.into_inner()?, config)?;
 
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["angle_deg", "solid_fraction"])?;
+    w.write_record(["angle_deg", "occupancy"])?;
     for (a, f) in &output.charge_profile {
         w.write_record([format!("{a}"), format!("{f:.6}")])?;
     }
