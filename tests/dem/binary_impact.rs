@@ -66,6 +66,10 @@ fn ball_ball_restitution_is_recovered_within_one_percent() {
         for &v in &[0.3, 3.0] {
             let dt = duration_ball_ball(v) / 100.0;
             let em = run_ball_ball(e, v, dt, &mut CollectEvents::default());
+            eprintln!(
+                "ball-ball e = {e}, v = {v} m/s: measured {em:.5} ({:+.3} %)",
+                100.0 * (em / e - 1.0)
+            );
             assert!(
                 (em / e - 1.0).abs() < 0.01,
                 "e = {e}, v = {v}: measured {em}"
@@ -105,6 +109,11 @@ fn ball_wall_restitution_is_recovered_within_one_percent() {
                     assert!(w.time_s() < 1.0, "no impact");
                 }
                 let em = -velocity(&w, 0).dot(dir) / v;
+                eprintln!(
+                    "ball-wall e = {e}, v = {v} m/s, {:?}: measured {em:.5} ({:+.3} %)",
+                    ev.events[0].kind,
+                    100.0 * (em / e - 1.0)
+                );
                 assert!(
                     (em / e - 1.0).abs() < 0.01,
                     "e = {e}, v = {v}, {dir:?}: measured {em}"
@@ -138,6 +147,11 @@ fn head_on_impact_is_one_event_dissipating_one_minus_e_squared() {
         let e_imp = 0.25 * m * v * v;
         assert!((x.impact_energy_j / e_imp - 1.0).abs() < 2e-3);
         let want = (1.0 - e * e) * e_imp;
+        eprintln!(
+            "event e = {e}: dissipated {:.6e} J, (1 - e^2) E_imp = {want:.6e} J ({:+.3} %)",
+            x.normal_dissipated_j,
+            100.0 * (x.normal_dissipated_j / want - 1.0)
+        );
         assert!(
             (x.normal_dissipated_j / want - 1.0).abs() < 0.01,
             "e = {e}: dissipated {} J, (1 - e^2) E = {want} J",
@@ -160,6 +174,10 @@ fn hertz_contact_duration_matches_the_analytic_value() {
         assert_eq!(ev.events.len(), 1);
         let x = &ev.events[0];
         let measured = x.end_time_s - x.onset_time_s;
+        eprintln!(
+            "Hertz duration v = {v} m/s: {measured:.5e} s vs analytic {tc:.5e} s ({:+.3} %)",
+            100.0 * (measured / tc - 1.0)
+        );
         assert!(
             (measured / tc - 1.0).abs() < 0.01,
             "v = {v}: {measured} s vs analytic {tc} s"
@@ -183,6 +201,7 @@ fn an_unstable_time_step_ruins_the_impact() {
     assert!((ok / 0.75 - 1.0).abs() < 0.03, "{ok}");
     let tc = duration_ball_ball(v);
     let bad = run_ball_ball(0.75, v, tc / 1.5, &mut CollectEvents::default());
+    eprintln!("e = 0.75 at dt = t_c/20: {ok:.4}; at dt = t_c/1.5: {bad:.4}");
     assert!(
         (bad / 0.75 - 1.0).abs() > 0.2,
         "restitution {bad} at dt = t_c/1.5"

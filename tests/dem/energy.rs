@@ -88,6 +88,10 @@ fn energy_is_conserved_without_damping_and_friction() {
     assert!(n > 300, "the charge must have landed: {n} contacts");
     assert!(events.count[2] > 0, "lifter contacts");
     assert!(max_ke > 0.01, "{max_ke}");
+    eprintln!(
+        "energy: worst error {worst:.3e} J, peak kinetic energy {max_ke:.3e} J ({:.2e})",
+        worst / max_ke
+    );
     assert!(
         worst < 2e-3 * max_ke,
         "energy error {worst} J vs peak kinetic energy {max_ke} J"

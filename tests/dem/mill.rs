@@ -65,6 +65,10 @@ fn cylinder_with_lifters_at_75_percent_critical() {
     assert!(totals.count[2] > 0, "lifter contacts");
     // energy balance of the measured revolution
     let ratio = s.events.dissipation_w / s.power_w;
+    eprintln!(
+        "small mill: power {:.3} W, event dissipation {:.3} W, shoulder {shoulder:.1}, toe {toe:.1}",
+        s.power_w, s.events.dissipation_w
+    );
     assert!(
         (ratio - 1.0).abs() < 0.15,
         "dissipation {} W vs power {} W",

@@ -50,6 +50,7 @@ seed = 3
 fn steel_balls_roll_at_a_plausible_angle() {
     let out = run_case(&case(0.5, 0.02), &mut NoProgress, &mut NoEvents).unwrap();
     let a = out.summary.charge_inclination_deg;
+    eprintln!("dynamic angle of repose at 20 % critical: {a:.2} deg");
     assert!(
         (25.0..=40.0).contains(&a),
         "dynamic angle of repose {a} deg"
@@ -62,5 +63,6 @@ fn steel_balls_roll_at_a_plausible_angle() {
 fn frictionless_balls_keep_a_flat_surface() {
     let out = run_case(&case(0.0, 0.0), &mut NoProgress, &mut NoEvents).unwrap();
     let a = out.summary.charge_inclination_deg;
+    eprintln!("frictionless: {a:.2} deg");
     assert!(a.abs() < 12.0, "frictionless surface inclined at {a} deg");
 }

@@ -123,6 +123,9 @@ fn below_critical_speed_the_ball_leaves_at_the_force_balance_angle() {
         let p = first.at;
         let theta = p.y.atan2(p.x).to_degrees().rem_euclid(360.0);
         let want = detachment_angle_deg(frac);
+        eprintln!(
+            "{frac} of critical: left the shell at {theta:.2} deg, force balance {want:.2} deg"
+        );
         assert!(
             (theta - want).abs() < 1.5,
             "{frac} of critical: left at {theta:.2} deg, force balance {want:.2} deg"
