@@ -307,14 +307,15 @@ pub fn hertz_mindlin(
     let mut ft = xi * (-kt);
     let f_max = law.friction * f_normal.max(0.0);
     let ft2 = ft.norm2();
-    if ft2 > f_max * f_max {
-        // slide: force and spring shortened together (ft = -kt xi)
-        let ratio = f_max / ft2.sqrt();
-        ft = ft * ratio;
-        xi = xi * ratio;
-    } else {
-        ft -= vt * (law.ct * qd);
-    }
+    // Sliding (|S_t xi| > mu F_n) or sticking is a coin toss from contact to contact, so
+    // both outcomes are computed and selected without a branch: when sliding, force and
+    // spring are scaled to the Coulomb limit (ft = -kt xi) with no damping; when
+    // sticking, the ratio is 1 and the tangential damping acts.
+    let slide = ft2 > f_max * f_max;
+    let ratio = if slide { f_max / ft2.sqrt() } else { 1.0 };
+    let damp = if slide { 0.0 } else { law.ct * qd };
+    ft = ft * ratio - vt * damp;
+    xi = xi * ratio;
     state.xi = xi;
 
     let n_x_ft = n.cross(ft);
@@ -339,16 +340,12 @@ pub fn hertz_mindlin(
         start.roll = m;
         (total, -total)
     } else {
-        let w2 = w_rel.norm2();
-        if w2 > 0.0 {
-            let s = law.rolling * fn_el / w2.sqrt();
-            (
-                w_roll * (-s * law.roll_lever_a),
-                w_roll * (s * law.roll_lever_b),
-            )
-        } else {
-            (Vec3::ZERO, Vec3::ZERO)
-        }
+        // |w_rel| floored at a tiny value: w_roll is zero whenever w_rel is
+        let s = law.rolling * fn_el / w_rel.norm2().max(1e-300).sqrt();
+        (
+            w_roll * (-s * law.roll_lever_a),
+            w_roll * (s * law.roll_lever_b),
+        )
     };
     torque_a += roll_a;
     torque_b += roll_b;

@@ -28,6 +28,10 @@ use rayon::prelude::*;
 /// Balls per chunk of the parallel loops.
 pub const CHUNK: usize = 256;
 
+/// Most neighbours one ball may have within its cut-off (a 38 mm ball among 19 mm
+/// balls with a quarter-diameter skin has under 100).
+const NEIGHBOUR_BUF: usize = 1024;
+
 /// A uniform cell grid over the drum's bounding box.
 #[derive(Clone, Debug)]
 pub struct CellGrid {
@@ -147,10 +151,12 @@ impl CellGrid {
             .map(|c| (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0])
     }
 
-    /// Calls `f` with the linear index of every cell in the 3x3x3 block around cell
-    /// coordinates `c` (each cell once; z wraps for a periodic grid).
+    /// Calls `f(first, last)` for each of the (up to) 9 rows of the 3x3x3 block of
+    /// cells around cell coordinates `c`: the cells `first..=last` of a row are
+    /// consecutive in x, so their balls form one contiguous range of the cell list.
+    /// Each cell is visited once; z wraps for a periodic grid.
     #[inline(always)]
-    fn for_each_neighbour_cell(&self, c: [usize; 3], mut f: impl FnMut(usize)) {
+    fn for_each_neighbour_row(&self, c: [usize; 3], mut f: impl FnMut(usize, usize)) {
         let [nx, ny, nz] = self.dims;
         let zr: [Option<usize>; 3] = if self.periodic_z && nz >= 3 {
             [
@@ -165,11 +171,11 @@ impl CellGrid {
                 if c[2] + 1 < nz { Some(c[2] + 1) } else { None },
             ]
         };
+        let (x0, x1) = (c[0].saturating_sub(1), (c[0] + 1).min(nx - 1));
         for z in zr.into_iter().flatten() {
             for y in c[1].saturating_sub(1)..(c[1] + 2).min(ny) {
-                for x in c[0].saturating_sub(1)..(c[0] + 2).min(nx) {
-                    f((z * ny + y) * nx + x);
-                }
+                let row = (z * ny + y) * nx;
+                f(row + x0, row + x1);
             }
         }
     }
@@ -216,12 +222,12 @@ pub struct NeighborList {
     /// The chunks, in ball order.
     pub chunks: Vec<PairChunk>,
     /// Per pair (global index): force and torque on its second ball from the last force
-    /// evaluation. Entries of non-touching pairs are zero.
+    /// evaluation, for pairs whose second ball lies in a later chunk (zero otherwise).
     pub out: Vec<PairOut>,
-    /// Per ball: the summed force and torque of the pairs where it is the first ball.
+    /// Per ball: the summed force and torque of the pairs within its own chunk.
     pub own: Vec<PairOut>,
-    /// Pairs where ball i is second: `rev[rev_start[i]..rev_start[i + 1]]`, global pair
-    /// indices.
+    /// Pairs from earlier chunks where ball i is second:
+    /// `rev[rev_start[i]..rev_start[i + 1]]`, global pair indices.
     pub rev_start: Vec<u32>,
     /// See `rev_start`.
     pub rev: Vec<u32>,
@@ -244,9 +250,9 @@ pub struct NeighborList {
     fill: Vec<u32>,
 }
 
-/// Contacts that were touching before a rebuild but are no longer listed (they
-/// separated during the step that triggered the rebuild): (first index, second index,
-/// state, onset), with new indices.
+/// Contacts that were touching before a rebuild but no longer overlap (they separated
+/// during the step that triggered the rebuild): (first index, second index, state,
+/// onset), with new indices.
 pub type LostContacts = Vec<(u32, u32, ContactState, ContactOnset)>;
 
 impl NeighborList {
@@ -334,7 +340,7 @@ impl NeighborList {
     /// Rebuilds the list for the current positions. With `sort`, balls are first
     /// re-sorted in Morton order of their cells (all particle arrays are permuted).
     /// Touching contacts keep their states. Returns the contacts that were touching
-    /// but are no longer close enough to be listed (their events must be closed).
+    /// at the last force evaluation but no longer overlap (their events must be closed).
     pub fn rebuild(&mut self, p: &mut Particles, sort: bool) -> Result<LostContacts, BallEscaped> {
         let n = p.len();
         self.bin(p)?;
@@ -384,16 +390,19 @@ impl NeighborList {
                 ch.events.clear();
                 ch.start.push(0);
                 let mut found = 0usize;
+                let mut buf = [0u32; NEIGHBOUR_BUF];
                 for i in ch.first..ch.first + ch.count {
                     let xi = body[i].x;
                     let ri = props[i].radius;
                     let cc = grid.coords(xi).expect("binned above");
-                    grid.for_each_neighbour_cell(cc, |cell| {
-                        // items are in index order within a cell: skip those <= i at once
+                    // every ball of the 27 cells is tested; the ones kept (second
+                    // ball of a pair: index above i, within the cut-off) are appended
+                    // without a branch, since the outcome is unpredictable
+                    let mut n_buf = 0usize;
+                    grid.for_each_neighbour_row(cc, |c0, c1| {
                         let items =
-                            &cell_items[cell_start[cell] as usize..cell_start[cell + 1] as usize];
-                        let from = items.partition_point(|&j| j as usize <= i);
-                        for &j in &items[from..] {
+                            &cell_items[cell_start[c0] as usize..cell_start[c1 + 1] as usize];
+                        for &j in items {
                             let mut d = body[j as usize].x - xi;
                             if let Some(l) = period {
                                 if d.z > 0.5 * l {
@@ -403,18 +412,39 @@ impl NeighborList {
                                 }
                             }
                             let cut = ri + props[j as usize].radius + skin;
-                            if d.norm2() < cut * cut {
-                                ch.j.push(j);
-                            }
+                            let keep = (d.norm2() < cut * cut) & (j as usize > i);
+                            buf[n_buf % NEIGHBOUR_BUF] = j;
+                            n_buf += keep as usize;
                         }
                     });
+                    assert!(
+                        n_buf <= NEIGHBOUR_BUF,
+                        "ball {i} has {n_buf} neighbours within the skin; the buffer holds {NEIGHBOUR_BUF}"
+                    );
+                    ch.j.extend_from_slice(&buf[..n_buf]);
                     // deterministic order within a ball's list, independent of cell layout
                     let s0 = *ch.start.last().unwrap() as usize;
                     ch.j[s0..].sort_unstable();
                     let oi = old_of[i];
                     for q in s0..ch.j.len() {
-                        let oj = old_of[ch.j[q] as usize];
-                        match old_touching_state(old_chunks, oi, oj) {
+                        let j = ch.j[q] as usize;
+                        // only a pair that overlaps now can continue a contact; one that
+                        // touched on the last step and no longer does is closed below
+                        let rs = ri + props[j].radius;
+                        let mut d = body[j].x - xi;
+                        if let Some(l) = period {
+                            if d.z > 0.5 * l {
+                                d.z -= l;
+                            } else if d.z < -0.5 * l {
+                                d.z += l;
+                            }
+                        }
+                        let carried = if d.norm2() < rs * rs {
+                            old_touching_state(old_chunks, oi, old_of[j])
+                        } else {
+                            None
+                        };
+                        match carried {
                             Some((s, o)) => {
                                 found += 1;
                                 ch.touch.push(1);
@@ -435,7 +465,8 @@ impl NeighborList {
             })
             .sum();
 
-        // touching contacts that are no longer listed separated on the last step
+        // touching contacts that were not carried over (no longer listed, or no longer
+        // overlapping) separated on the last step
         let mut lost = Vec::new();
         if found != old_touching {
             for och in &self.old_chunks {
@@ -449,10 +480,12 @@ impl NeighborList {
                         let (lo, hi) = (a.min(b), a.max(b));
                         let c = &self.chunks[lo as usize / CHUNK];
                         let kk = lo as usize - c.first;
-                        if c.j[c.start[kk] as usize..c.start[kk + 1] as usize]
-                            .binary_search(&hi)
-                            .is_err()
-                        {
+                        let r = c.start[kk] as usize..c.start[kk + 1] as usize;
+                        let carried = match c.j[r.clone()].binary_search(&hi) {
+                            Ok(q) => c.touch[r.start + q] != 0,
+                            Err(_) => false,
+                        };
+                        if !carried {
                             let (mut s, mut o) = (och.state[q], och.onset[q]);
                             if a > b {
                                 swap_roles(&mut s, &mut o);
@@ -476,7 +509,8 @@ impl NeighborList {
         self.rev_start.clear();
         self.rev_start.resize(n + 1, 0);
         for ch in &self.chunks {
-            for &j in &ch.j {
+            let end = (ch.first + ch.count) as u32;
+            for &j in ch.j.iter().filter(|&&j| j >= end) {
                 self.rev_start[j as usize + 1] += 1;
             }
         }
@@ -487,9 +521,12 @@ impl NeighborList {
         self.fill.clear();
         self.fill.extend_from_slice(&self.rev_start);
         for ch in &self.chunks {
+            let end = (ch.first + ch.count) as u32;
             for (q, &j) in ch.j.iter().enumerate() {
-                self.rev[self.fill[j as usize] as usize] = (ch.base + q) as u32;
-                self.fill[j as usize] += 1;
+                if j >= end {
+                    self.rev[self.fill[j as usize] as usize] = (ch.base + q) as u32;
+                    self.fill[j as usize] += 1;
+                }
             }
         }
 
@@ -585,8 +622,18 @@ mod tests {
         // again after a Morton re-sort: the same pairs, by id
         nl.rebuild(&mut p, true).unwrap();
         assert_eq!(listed_pairs(&nl, &p), want);
-        // the transposed index covers every pair once
-        assert_eq!(nl.rev.len(), want.len());
+        // the transposed index covers every pair that crosses chunks once
+        let crossing: usize = nl
+            .chunks
+            .iter()
+            .map(|c| {
+                c.j.iter()
+                    .filter(|&&j| j as usize >= c.first + c.count)
+                    .count()
+            })
+            .sum();
+        assert_eq!(nl.rev.len(), crossing);
+        assert!(crossing > 0 && crossing < want.len());
     }
 
     #[test]
@@ -597,6 +644,10 @@ mod tests {
         let mut nl = NeighborList::new(grid, skin, None);
         nl.rebuild(&mut p, false).unwrap();
         // mark every listed pair as touching with xi = (id_first, id_second, 0)
+        let overlapping = |p: &Particles, i: usize, j: usize| {
+            (p.body[i].x - p.body[j].x).norm() < p.props[i].radius + p.props[j].radius
+        };
+        let mut marked_apart = 0;
         for ch in nl.chunks.iter_mut() {
             for k in 0..ch.count {
                 let i = ch.first + k;
@@ -604,11 +655,19 @@ mod tests {
                     let j = ch.j[q] as usize;
                     ch.touch[q] = 1;
                     ch.state[q].xi = Vec3::new(p.props[i].id as f64, p.props[j].id as f64, 0.0);
+                    marked_apart += !overlapping(&p, i, j) as usize;
                 }
             }
+            ch.touching = ch.touch.len();
         }
+        // overlapping pairs keep their state; listed pairs that do not overlap were
+        // "touching" on the last step and come back as finished contacts
         let lost = nl.rebuild(&mut p, true).unwrap();
-        assert!(lost.is_empty());
+        assert!(marked_apart > 100);
+        assert_eq!(lost.len(), marked_apart);
+        for &(a, b, _, _) in &lost {
+            assert!(!overlapping(&p, a as usize, b as usize));
+        }
         let mut checked = 0;
         for ch in &nl.chunks {
             for k in 0..ch.count {
@@ -616,7 +675,10 @@ mod tests {
                 for q in ch.start[k] as usize..ch.start[k + 1] as usize {
                     let j = ch.j[q] as usize;
                     let s = &ch.state[q];
-                    assert_eq!(ch.touch[q], 1);
+                    assert_eq!(ch.touch[q] == 1, overlapping(&p, i, j));
+                    if ch.touch[q] == 0 {
+                        continue;
+                    }
                     let (a, b) = (p.props[i].id as f64, p.props[j].id as f64);
                     // same orientation keeps xi, a swap reverses it
                     if s.xi.x >= 0.0 {

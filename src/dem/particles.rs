@@ -59,21 +59,29 @@ pub struct BallProps {
     pub id: u32,
 }
 
-/// One wall contact of a ball: which wall element, and its contact state.
+/// The state of one wall contact of a ball (which wall it is lives in [`WallIds`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WallSlot {
-    /// Wall element code ([`super::geometry::WallId`]).
-    pub wall: u32,
     /// Spring and event totals.
     pub state: ContactState,
     /// Onset record.
     pub onset: ContactOnset,
 }
 
-/// The wall contacts of one ball (at most [`MAX_WALL_HITS`]); how many are in use is
-/// kept apart in [`Particles::wall_len`], so that balls away from the walls never
-/// touch this large record.
+/// The states of the wall contacts of one ball (at most [`MAX_WALL_HITS`]); which walls
+/// and how many are kept apart in a compact [`WallIds`], so that balls near the walls
+/// but not touching them never load this large record.
 pub type WallSlots = [WallSlot; MAX_WALL_HITS];
+
+/// Which wall elements a ball touches: `ids[..len]` ([`super::geometry::WallId`]
+/// codes), in the order of its [`WallSlots`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WallIds {
+    /// Number of wall contacts.
+    pub len: u8,
+    /// Wall element codes.
+    pub ids: [u32; MAX_WALL_HITS],
+}
 
 /// A ball size class.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -95,8 +103,8 @@ pub struct Particles {
     pub props: Vec<BallProps>,
     /// Wall contacts.
     pub walls: Vec<WallSlots>,
-    /// Number of wall contacts in use per ball (the first entries of `walls`).
-    pub wall_len: Vec<u8>,
+    /// Which wall elements each ball touches (the first entries of `walls`).
+    pub wall_ids: Vec<WallIds>,
     /// Integrator state.
     pub half: Vec<HalfStep>,
 }
@@ -130,7 +138,7 @@ impl Particles {
             id,
         });
         self.walls.push(WallSlots::default());
-        self.wall_len.push(0);
+        self.wall_ids.push(WallIds::default());
         self.half.push(HalfStep::default());
         id
     }
@@ -168,7 +176,7 @@ impl Particles {
         apply(&mut self.body, order);
         apply(&mut self.props, order);
         apply(&mut self.walls, order);
-        apply(&mut self.wall_len, order);
+        apply(&mut self.wall_ids, order);
         apply(&mut self.half, order);
     }
 }

@@ -110,6 +110,17 @@ pub struct EventSummary {
     pub dissipation_share_normal_tangential_rolling: [f64; 3],
 }
 
+/// Shoulder and toe found with one layer depth.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LayerAngles {
+    /// Layer depth in largest-ball diameters.
+    pub layer_diameters: u32,
+    /// Shoulder [deg].
+    pub shoulder_deg: Option<f64>,
+    /// Toe [deg].
+    pub toe_deg: Option<f64>,
+}
+
 /// Everything a run reports (`summary.json`).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RunSummary {
@@ -130,6 +141,10 @@ pub struct RunSummary {
     pub shoulder_deg: Option<f64>,
     /// Toe angle [deg] counter-clockwise from 3 o'clock (null if not found).
     pub toe_deg: Option<f64>,
+    /// Shoulder and toe [deg] with near-shell layers of 1 to 5 ball diameters (the
+    /// standard definition uses 4); the 1-diameter layer's shoulder is where the
+    /// outermost monolayer leaves the shell.
+    pub angle_sensitivity: Vec<LayerAngles>,
     /// Mean inclination of the charge's free surface (dynamic angle of repose in the
     /// rolling and cascading regimes) [deg], see `measure::charge_inclination_deg`.
     pub charge_inclination_deg: f64,
@@ -206,6 +221,8 @@ pub struct RunSummary {
     pub mean_ball_contacts: f64,
     /// Mean touching ball-wall contacts over the measured window.
     pub mean_wall_contacts: f64,
+    /// Mean number of pairs in the neighbour list over the measured window.
+    pub mean_listed_pairs: f64,
     /// Wall contacts lost because a ball touched too many wall elements (should be 0).
     pub dropped_wall_contacts: u64,
     /// Contact events of the measured window.
@@ -433,8 +450,12 @@ pub fn run_prepared(
     let mut halves = [TorqueStats::default(), TorqueStats::default()];
     let d_max = case.sizes.iter().map(|s| s.0).fold(0.0, f64::max);
     let mut profile = ChargeProfile::new(4.0 * d_max);
+    // the same profile over layers of 1 to 5 ball diameters (sensitivity of the angles)
+    let mut layers: Vec<ChargeProfile> = (1..=5)
+        .map(|k| ChargeProfile::new(k as f64 * d_max))
+        .collect();
     let mut totals = EventTotals::default();
-    let (mut sum_bc, mut sum_wc) = (0.0, 0.0);
+    let (mut sum_bc, mut sum_wc, mut sum_lp) = (0.0, 0.0, 0.0);
     let (mut incl_sum, mut incl_n) = (0.0, 0u64);
     let t_meas = world.time_s();
     {
@@ -454,11 +475,16 @@ pub fn run_prepared(
             halves[(2 * k / meas_steps) as usize].push(r.drive_torque_nm);
             sum_bc += r.ball_contacts as f64;
             sum_wc += r.wall_contacts as f64;
+            sum_lp += r.listed_pairs as f64;
             if k % steps_per_sample == steps_per_sample - 1 {
                 stats.close_interval();
             }
             if k % profile_every == 0 {
-                profile.sample(world.particles(), &world.wall_frame());
+                let frame = world.wall_frame();
+                profile.sample(world.particles(), &frame);
+                for l in layers.iter_mut() {
+                    l.sample(world.particles(), &frame);
+                }
                 incl_sum += charge_inclination_deg(world.particles());
                 incl_n += 1;
             }
@@ -502,6 +528,18 @@ pub fn run_prepared(
         torque_drift: (halves[1].mean_nm() - halves[0].mean_nm()) / torque,
         shoulder_deg: st.map(|s| s.shoulder_deg),
         toe_deg: st.map(|s| s.toe_deg),
+        angle_sensitivity: layers
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                let a = l.shoulder_toe();
+                LayerAngles {
+                    layer_diameters: k as u32 + 1,
+                    shoulder_deg: a.map(|x| x.shoulder_deg),
+                    toe_deg: a.map(|x| x.toe_deg),
+                }
+            })
+            .collect(),
         charge_inclination_deg: incl_sum / incl_n.max(1) as f64,
         balls: n,
         size_classes: classes.clone(),
@@ -542,6 +580,7 @@ pub fn run_prepared(
         resorts: world.neighbour_list().sorts,
         mean_ball_contacts: sum_bc / meas_steps as f64,
         mean_wall_contacts: sum_wc / meas_steps as f64,
+        mean_listed_pairs: sum_lp / meas_steps as f64,
         dropped_wall_contacts: world.dropped_wall_contacts(),
         events: EventSummary {
             count: totals.count,

@@ -41,7 +41,7 @@ use super::events::{ContactEvent, ContactEventHandler, PairKind, Partner};
 use super::geometry::{DrumGeometry, WallFrame, WallHit, WallId, MAX_WALL_HITS};
 use super::material::{effective_shear_modulus, effective_youngs_modulus, Material};
 use super::neighbor::{BallEscaped, CellGrid, NeighborList, PairChunk, PairOut, CHUNK};
-use super::particles::{BallProps, Body, HalfStep, Particles, WallSlot, WallSlots};
+use super::particles::{BallProps, Body, HalfStep, Particles, WallIds, WallSlot, WallSlots};
 use super::vec3::Vec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -172,6 +172,8 @@ pub struct StepReport {
     pub ball_contacts: usize,
     /// Touching ball-wall contacts.
     pub wall_contacts: usize,
+    /// Pairs in the neighbour list (touching or within the skin).
+    pub listed_pairs: usize,
 }
 
 /// Cumulative wall-clock time per stage [s] (rapier-style counters).
@@ -266,11 +268,11 @@ fn pair_event(
     )
 }
 
-fn wall_event(p: &BallProps, law: &PairLaw, slot: &WallSlot, t: f64) -> ContactEvent {
+fn wall_event(p: &BallProps, law: &PairLaw, wall: u32, slot: &WallSlot, t: f64) -> ContactEvent {
     event(
-        WallId::kind(slot.wall),
+        WallId::kind(wall),
         p,
-        Partner::Wall(slot.wall),
+        Partner::Wall(wall),
         f64::INFINITY,
         law,
         &slot.state,
@@ -473,7 +475,7 @@ impl DemWorld {
                 body,
                 props,
                 walls,
-                wall_len,
+                wall_ids,
                 half,
             } = &mut self.particles;
             let props: &[BallProps] = props;
@@ -492,16 +494,16 @@ impl DemWorld {
                 .zip(body.par_chunks_mut(CHUNK))
                 .zip(half.par_chunks_mut(CHUNK))
                 .zip(walls.par_chunks_mut(CHUNK))
-                .zip(wall_len.par_chunks_mut(CHUNK))
+                .zip(wall_ids.par_chunks_mut(CHUNK))
                 .enumerate()
-                .for_each(|(c, ((((out, bodies), halves), slots), slot_len))| {
+                .for_each(|(c, ((((out, bodies), halves), slots), slot_ids))| {
                     let chunk = ChunkMut {
                         c,
                         out,
                         bodies,
                         halves,
                         slots,
-                        slot_len,
+                        slot_ids,
                     };
                     integrate_chunk(chunk, props, nl, laws, frame, gravity, period, dt, first, t)
                 });
@@ -511,6 +513,7 @@ impl DemWorld {
         // 4. reductions and events, in chunk order
         let mut report = StepReport {
             ball_contacts: self.nlist.touching(),
+            listed_pairs: self.nlist.out.len(),
             ..StepReport::default()
         };
         let mut max_disp2: f64 = 0.0;
@@ -544,8 +547,10 @@ impl DemWorld {
 }
 
 /// Ball-ball forces of one chunk of the half list: `out` is the chunk's range of the
-/// per-pair buffer (force on the second ball), `own` its balls' sums as first ball.
-#[allow(clippy::too_many_arguments)] // one call site; the arguments are the step's inputs
+/// per-pair buffer (force on the second ball, for second balls in later chunks), `own`
+/// its balls' sums from all pairs within the chunk.
+#[allow(clippy::too_many_arguments)]
+// one call site; the arguments are the step's inputs
 // k and q each index several parallel arrays (CSR offsets, flags, states, buffers):
 // indices say that more clearly than zipped iterators
 #[allow(clippy::needless_range_loop)]
@@ -563,6 +568,12 @@ fn pair_forces(
 ) {
     ch.events.clear();
     let mut touching = 0usize;
+    // a pair whose second ball is in this chunk too adds its reaction straight to that
+    // ball's sum; only pairs reaching into later chunks go through the per-pair buffer
+    let end = ch.first + ch.count;
+    for o in own.iter_mut() {
+        *o = PairOut::default();
+    }
     for k in 0..ch.count {
         let i = ch.first + k;
         let bi = body[i];
@@ -617,12 +628,19 @@ fn pair_forces(
             let o = hertz_mindlin(law, &kin, &mut ch.state[q], &mut ch.onset[q], onset, dt, t);
             fsum += o.force_a;
             tsum += o.torque_a;
-            out[q] = PairOut {
-                f: -o.force_a,
-                t: o.torque_b,
-            };
+            if j < end {
+                let r = &mut own[j - ch.first];
+                r.f -= o.force_a;
+                r.t += o.torque_b;
+            } else {
+                out[q] = PairOut {
+                    f: -o.force_a,
+                    t: o.torque_b,
+                };
+            }
         }
-        own[k] = PairOut { f: fsum, t: tsum };
+        own[k].f += fsum;
+        own[k].t += tsum;
     }
     ch.touching = touching;
 }
@@ -634,7 +652,7 @@ struct ChunkMut<'a> {
     bodies: &'a mut [Body],
     halves: &'a mut [HalfStep],
     slots: &'a mut [WallSlots],
-    slot_len: &'a mut [u8],
+    slot_ids: &'a mut [WallIds],
 }
 
 /// Gather, wall contacts and leapfrog update of one chunk of balls.
@@ -658,21 +676,22 @@ fn integrate_chunk(
         bodies,
         halves,
         slots,
-        slot_len,
+        slot_ids,
     } = chunk;
     out.events.clear();
-    out.drive_torque = 0.0;
-    out.kinetic = 0.0;
-    out.max_disp2 = 0.0;
-    out.wall_contacts = 0;
-    out.dropped = 0;
+    // local sums (kept in registers), written to `out` at the end
+    let mut drive_torque = 0.0;
+    let mut kinetic = 0.0;
+    let mut max_disp2: f64 = 0.0;
+    let mut wall_contacts = 0usize;
+    let mut dropped = 0u64;
     let omega = frame.omega();
     let mut hits = [WallHit::default(); MAX_WALL_HITS];
-    for (k, (((b, hs), ws), wlen)) in bodies
+    for (k, (((b, hs), ws), wid)) in bodies
         .iter_mut()
         .zip(halves.iter_mut())
         .zip(slots.iter_mut())
-        .zip(slot_len.iter_mut())
+        .zip(slot_ids.iter_mut())
         .enumerate()
     {
         let i = c * CHUNK + k;
@@ -688,21 +707,18 @@ fn integrate_chunk(
 
         // walls
         let nh = frame.hits(b.x, p.radius, &mut hits);
-        if nh > 0 || *wlen > 0 {
+        if nh > 0 || wid.len > 0 {
             let stored = nh.min(MAX_WALL_HITS);
-            out.dropped += (nh - stored) as u64;
+            dropped += (nh - stored) as u64;
             let mut seen = [false; MAX_WALL_HITS];
             let law = laws.ball_wall(p.class);
             for h in &hits[..stored] {
-                let len = *wlen as usize;
-                let (s, onset) = match ws[..len].iter().position(|s| s.wall == h.id) {
+                let len = wid.len as usize;
+                let (s, onset) = match wid.ids[..len].iter().position(|&w| w == h.id) {
                     Some(s) => (s, false),
                     None => {
-                        ws[len] = WallSlot {
-                            wall: h.id,
-                            ..WallSlot::default()
-                        };
-                        *wlen += 1;
+                        wid.ids[len] = h.id;
+                        wid.len += 1;
                         (len, true)
                     }
                 };
@@ -724,20 +740,21 @@ fn integrate_chunk(
                 let o = hertz_mindlin(law, &kin, &mut slot.state, &mut slot.onset, onset, dt, t);
                 f += o.force_a;
                 tq += o.torque_a;
-                out.drive_torque -= point.cross(o.force_a).z + o.rolling_a.z;
+                drive_torque -= point.cross(o.force_a).z + o.rolling_a.z;
             }
-            out.wall_contacts += stored;
+            wall_contacts += stored;
             // close the contacts that ended, keep the others in order
             let mut w = 0usize;
-            for (s, &kept) in seen.iter().enumerate().take(*wlen as usize) {
+            for (s, &kept) in seen.iter().enumerate().take(wid.len as usize) {
                 if kept {
                     ws[w] = ws[s];
+                    wid.ids[w] = wid.ids[s];
                     w += 1;
                 } else {
-                    out.events.push(wall_event(p, law, &ws[s], t));
+                    out.events.push(wall_event(p, law, wid.ids[s], &ws[s], t));
                 }
             }
-            *wlen = w as u8;
+            wid.len = w as u8;
         }
 
         // leapfrog: v(t - dt/2) -> v(t + dt/2), x(t) -> x(t + dt); the first step
@@ -752,7 +769,7 @@ fn integrate_chunk(
         // kinetic energy at t, from the mean of the two half-step velocities
         let v_now = vh - a * (0.5 * dt);
         let w_now = wh - alpha * (0.5 * dt);
-        out.kinetic += 0.5 * (v_now.norm2() * p.mass + w_now.norm2() * p.inertia);
+        kinetic += 0.5 * (v_now.norm2() * p.mass + w_now.norm2() * p.inertia);
         hs.v = vh;
         hs.w = wh;
         b.x += vh * dt;
@@ -773,6 +790,11 @@ fn integrate_chunk(
                 d.z += l;
             }
         }
-        out.max_disp2 = out.max_disp2.max(d.norm2());
+        max_disp2 = max_disp2.max(d.norm2());
     }
+    out.drive_torque = drive_torque;
+    out.kinetic = kinetic;
+    out.max_disp2 = max_disp2;
+    out.wall_contacts = wall_contacts;
+    out.dropped = dropped;
 }
