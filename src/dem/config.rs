@@ -3,7 +3,7 @@
 //! ```toml
 //! title = "thesis rig, 39 kg, 75 % critical, no lifters"   # optional
 //!
-//! [drum]
+//! \[drum\]
 //! shape = "cylinder"          # or "polygon"
 //! diameter_m = 0.350          # cylinder; for a polygon: the equal-area circle's diameter
 //! # sides = 8                 # polygon only, >= 3
@@ -14,7 +14,7 @@
 //! lifter_width_m = 0.020
 //! periodic = false            # optional: an axial periodic slice without end walls
 //!
-//! [balls]
+//! \[balls\]
 //! diameter_m = 0.01215        # one size, or a distribution by mass:
 //! # sizes = [{ diameter_m = 0.038, mass_fraction = 0.3 }, ...]
 //! density = 7800.0            # kg/m^3
@@ -22,12 +22,12 @@
 //! poisson = 0.3
 //! mass_kg = 39.0              # exactly one of mass_kg | count | filling (J of D10)
 //!
-//! [wall]                      # shell, lifters and end walls
+//! \[wall\]                      # shell, lifters and end walls
 //! density = 1522.0
 //! youngs_modulus = 3.33e11
 //! poisson = 0.5
 //!
-//! [contact]
+//! \[contact\]
 //! restitution_ball_ball = 0.75
 //! restitution_ball_wall = 0.45
 //! friction_ball_ball = 0.5
@@ -38,7 +38,7 @@
 //! # rolling_damping = 0.3             # elastic_plastic only (eta_r), default 0.3
 //! # rolling_lever = "particle"        # optional; or "effective" (LIGGGHTS cdt)
 //!
-//! [run]
+//! \[run\]
 //! speed_fraction_critical = 0.75      # or rpm = 54.9 (exactly one)
 //! settle_s = 0.6                      # optional, default 0.6
 //! warmup_revolutions = 2.0            # optional, default 2
@@ -216,7 +216,7 @@ pub enum TimeStep {
     /// A fraction of the Rayleigh time (D12) of the smallest ball (after any modulus
     /// reduction).
     FractionRayleigh(f64),
-    /// A fixed step [s].
+    /// A fixed step \[s\].
     Seconds(f64),
 }
 
@@ -227,7 +227,7 @@ pub struct DemCase {
     pub title: Option<String>,
     /// The drum.
     pub geometry: DrumGeometry,
-    /// Ball size distribution: (diameter [m], mass fraction), fractions summing to 1.
+    /// Ball size distribution: (diameter \[m\], mass fraction), fractions summing to 1.
     pub sizes: Vec<(f64, f64)>,
     /// How much charge.
     pub amount: ChargeAmount,
@@ -245,7 +245,7 @@ pub struct DemCase {
     pub lever: RollingLever,
     /// Drum speed.
     pub speed: Speed,
-    /// Settling time with the drum at rest [s].
+    /// Settling time with the drum at rest \[s\].
     pub settle_s: f64,
     /// Warm-up revolutions before measuring.
     pub warmup_revolutions: f64,
@@ -259,7 +259,7 @@ pub struct DemCase {
     pub seed: u64,
     /// Verlet skin as a fraction of the largest ball diameter.
     pub skin_fraction: f64,
-    /// Time-series sampling interval [s].
+    /// Time-series sampling interval \[s\].
     pub sample_interval_s: f64,
     /// Extend the warm-up until two successive revolution-mean torques agree within
     /// this relative tolerance (`None`: fixed warm-up).
@@ -814,7 +814,7 @@ impl DemCase {
         self.wall.with_modulus_scale(self.shear_modulus_scale)
     }
 
-    /// Drum speed [rpm].
+    /// Drum speed \[rpm\].
     pub fn rpm(&self) -> f64 {
         match self.speed {
             Speed::Rpm(r) => r,
@@ -822,7 +822,7 @@ impl DemCase {
         }
     }
 
-    /// Rayleigh time (D12) of the smallest ball, after modulus scaling [s].
+    /// Rayleigh time (D12) of the smallest ball, after modulus scaling \[s\].
     pub fn rayleigh_time_s(&self) -> f64 {
         let d_min = self.sizes.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
         rayleigh_time_s(d_min / 2.0, &self.ball_material())
@@ -835,7 +835,7 @@ impl DemCase {
         self.rpm() * std::f64::consts::PI / 30.0 * r + (2.0 * 9.81 * 2.0 * r).sqrt()
     }
 
-    /// The stiffest contact's leapfrog stability limit 2 / omega_max [s], and which
+    /// The stiffest contact's leapfrog stability limit 2 / omega_max \[s\], and which
     /// contact it is. omega_max is the larger of the normal and tangential (rolling
     /// sphere, effective mass 2/7 m*) contact frequencies at the overlap of a Hertz
     /// impact at [`DemCase::max_impact_speed_m_s`], over all ball sizes and the wall.
@@ -884,7 +884,7 @@ impl DemCase {
         best
     }
 
-    /// The time step [s], checked for stability.
+    /// The time step \[s\], checked for stability.
     pub fn time_step_s(&self) -> Result<f64, ConfigError> {
         let (dt, key, value) = match self.time_step {
             TimeStep::Seconds(dt) => (dt, "run.dt_s", dt),
@@ -908,7 +908,7 @@ impl DemCase {
         Ok(dt)
     }
 
-    /// Verlet skin [m].
+    /// Verlet skin \[m\].
     pub fn skin_m(&self) -> f64 {
         self.skin_fraction * self.sizes.iter().map(|s| s.0).fold(0.0, f64::max)
     }

@@ -86,13 +86,13 @@ pub struct PairLaw {
     pub friction: f64,
     /// Rolling friction coefficient [-].
     pub rolling: f64,
-    /// Constant-torque rolling lever of body a [m].
+    /// Constant-torque rolling lever of body a \[m\].
     pub roll_lever_a: f64,
-    /// Constant-torque rolling lever of body b [m].
+    /// Constant-torque rolling lever of body b \[m\].
     pub roll_lever_b: f64,
-    /// Effective radius R* [m].
+    /// Effective radius R* \[m\].
     pub r_eff: f64,
-    /// Reduced mass m* [kg].
+    /// Reduced mass m* \[kg\].
     pub m_eff: f64,
     /// Elastic-plastic rolling stiffness coefficient: k_r = kr sqrt(d) [N m/rad/m^0.5].
     pub kr: f64,
@@ -105,13 +105,13 @@ pub struct PairLaw {
 /// Geometry and mass of the two bodies a law is built for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairBodies {
-    /// Radius of body a [m].
+    /// Radius of body a \[m\].
     pub radius_a: f64,
-    /// Mass of body a [kg].
+    /// Mass of body a \[kg\].
     pub mass_a: f64,
-    /// Radius of body b [m]; `f64::INFINITY` for a wall.
+    /// Radius of body b \[m\]; `f64::INFINITY` for a wall.
     pub radius_b: f64,
-    /// Mass of body b [kg]; `f64::INFINITY` for a wall.
+    /// Mass of body b \[kg\]; `f64::INFINITY` for a wall.
     pub mass_b: f64,
 }
 
@@ -198,17 +198,17 @@ impl PairLaw {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(64))]
 pub struct ContactState {
-    /// Tangential spring displacement xi, relative to body a [m].
+    /// Tangential spring displacement xi, relative to body a \[m\].
     pub xi: Vec3,
-    /// Normal damping work so far [J].
+    /// Normal damping work so far \[J\].
     pub normal_j: f64,
-    /// Tangential work so far [J].
+    /// Tangential work so far \[J\].
     pub tangential_j: f64,
-    /// Rolling work so far [J].
+    /// Rolling work so far \[J\].
     pub rolling_j: f64,
-    /// Largest overlap so far [m].
+    /// Largest overlap so far \[m\].
     pub max_overlap_m: f64,
-    /// Largest normal force so far [N].
+    /// Largest normal force so far \[N\].
     pub max_normal_force_n: f64,
 }
 
@@ -216,11 +216,11 @@ pub struct ContactState {
 /// rolling model, the rolling spring).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactOnset {
-    /// Time of the first step in contact [s].
+    /// Time of the first step in contact \[s\].
     pub onset_time_s: f64,
     /// Relative normal approach speed at onset [m/s].
     pub approach_speed_m_s: f64,
-    /// Contact point at onset [m].
+    /// Contact point at onset \[m\].
     pub position_m: Vec3,
     /// Elastic-plastic rolling spring torque on body a [N m].
     pub roll: Vec3,
@@ -236,13 +236,13 @@ pub fn swap_roles(state: &mut ContactState, onset: &mut ContactOnset) {
 /// Kinematics of one touching contact.
 #[derive(Clone, Copy, Debug)]
 pub struct ContactKinematics {
-    /// Normal overlap d > 0 [m].
+    /// Normal overlap d > 0 \[m\].
     pub delta: f64,
     /// Unit normal pointing from body a towards body b.
     pub n: Vec3,
-    /// Distance from a's centre to the contact point [m].
+    /// Distance from a's centre to the contact point \[m\].
     pub lever_a: f64,
-    /// Distance from b's centre to the contact point [m] (0 for a wall).
+    /// Distance from b's centre to the contact point \[m\] (0 for a wall).
     pub lever_b: f64,
     /// Velocity of a's material point at the contact minus b's [m/s].
     pub v_rel: Vec3,
@@ -250,14 +250,14 @@ pub struct ContactKinematics {
     pub w_a: Vec3,
     /// Angular velocity of b [rad/s] (the drum's for a wall).
     pub w_b: Vec3,
-    /// Contact point [m] (recorded at onset).
+    /// Contact point \[m\] (recorded at onset).
     pub point: Vec3,
 }
 
 /// Force and torques of one contact.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ContactOutput {
-    /// Force on body a [N] (b receives the opposite).
+    /// Force on body a \[N\] (b receives the opposite).
     pub force_a: Vec3,
     /// Torque on body a about its centre [N m].
     pub torque_a: Vec3,

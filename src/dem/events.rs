@@ -56,32 +56,32 @@ pub struct ContactEvent {
     pub ball: u32,
     /// The other body.
     pub partner: Partner,
-    /// Radius of the first ball [m].
+    /// Radius of the first ball \[m\].
     pub radius_m: f64,
-    /// Radius of the partner ball [m]; `f64::INFINITY` for a wall.
+    /// Radius of the partner ball \[m\]; `f64::INFINITY` for a wall.
     pub partner_radius_m: f64,
-    /// Reduced mass m* = m_a m_b / (m_a + m_b) (the ball's mass for a wall) [kg].
+    /// Reduced mass m* = m_a m_b / (m_a + m_b) (the ball's mass for a wall) \[kg\].
     pub reduced_mass_kg: f64,
-    /// Simulated time of the first step in contact [s].
+    /// Simulated time of the first step in contact \[s\].
     pub onset_time_s: f64,
-    /// Simulated time of the first step apart [s].
+    /// Simulated time of the first step apart \[s\].
     pub end_time_s: f64,
     /// Relative normal approach speed at onset [m/s] (positive when approaching).
     pub approach_speed_m_s: f64,
-    /// Normal impact energy 1/2 m* v_n0^2 [J].
+    /// Normal impact energy 1/2 m* v_n0^2 \[J\].
     pub impact_energy_j: f64,
-    /// Energy dissipated by the normal damping force over the contact [J].
+    /// Energy dissipated by the normal damping force over the contact \[J\].
     pub normal_dissipated_j: f64,
-    /// Energy removed by the tangential force (sliding friction and tangential damping) [J].
+    /// Energy removed by the tangential force (sliding friction and tangential damping) \[J\].
     pub tangential_dissipated_j: f64,
-    /// Energy removed by the rolling-resistance torque [J].
+    /// Energy removed by the rolling-resistance torque \[J\].
     pub rolling_dissipated_j: f64,
-    /// Largest normal overlap reached [m].
+    /// Largest normal overlap reached \[m\].
     pub max_overlap_m: f64,
-    /// Largest normal force reached [N].
+    /// Largest normal force reached \[N\].
     pub max_normal_force_n: f64,
     /// Contact point at the first step in contact (where the impact happened), mill
-    /// frame [m].
+    /// frame \[m\].
     pub position_m: Vec3,
 }
 
@@ -121,13 +121,13 @@ impl ContactEventHandler for CollectEvents {
 pub struct EventTotals {
     /// Number of finished events per pair kind.
     pub count: [u64; 4],
-    /// Summed impact energy per pair kind [J].
+    /// Summed impact energy per pair kind \[J\].
     pub impact_j: [f64; 4],
-    /// Summed normal damping work per pair kind [J].
+    /// Summed normal damping work per pair kind \[J\].
     pub normal_j: [f64; 4],
-    /// Summed tangential work per pair kind [J].
+    /// Summed tangential work per pair kind \[J\].
     pub tangential_j: [f64; 4],
-    /// Summed rolling work per pair kind [J].
+    /// Summed rolling work per pair kind \[J\].
     pub rolling_j: [f64; 4],
 }
 
@@ -142,7 +142,7 @@ impl EventTotals {
         }
     }
 
-    /// Total dissipated energy over all kinds [J].
+    /// Total dissipated energy over all kinds \[J\].
     pub fn dissipated_j(&self) -> f64 {
         (0..4)
             .map(|k| self.normal_j[k] + self.tangential_j[k] + self.rolling_j[k])

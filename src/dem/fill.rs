@@ -2,7 +2,7 @@
 //!
 //! The charge is given by a ball-size distribution by mass (one size, or e.g. the
 //! grinding tests' 38/25/19 mm at 30/40/30 %) and one of
-//! - a total mass [kg];
+//! - a total mass \[kg\];
 //! - a ball count (split by number in the proportions the mass fractions imply);
 //! - a ball filling J (D10): the bed of balls at porosity eps = 0.4 occupies the
 //!   fraction J of the mill volume, so the balls' solid volume is J (1 - eps) V_mill.
@@ -26,7 +26,7 @@ pub const BED_POROSITY: f64 = 0.4;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ChargeAmount {
-    /// Total ball mass [kg].
+    /// Total ball mass \[kg\].
     MassKg(f64),
     /// Total number of balls.
     Count(usize),
@@ -59,7 +59,7 @@ pub fn filling_of(ball_volume_m3: f64, mill_volume_m3: f64) -> f64 {
     ball_volume_m3 / mill_volume_m3 / (1.0 - BED_POROSITY)
 }
 
-/// Number of balls per size for a size distribution `sizes` = [(diameter [m], mass
+/// Number of balls per size for a size distribution `sizes` = [(diameter \[m\], mass
 /// fraction)] (fractions summing to 1), ball density `density_kg_m3`, and `amount`.
 pub fn size_classes(
     sizes: &[(f64, f64)],

@@ -28,14 +28,14 @@ use std::f64::consts::PI;
 pub enum Shell {
     /// A circular cylinder.
     Cylinder {
-        /// Internal radius [m].
+        /// Internal radius \[m\].
         radius_m: f64,
     },
     /// A regular polygon; at zero drum angle one face lies flat at the bottom.
     Polygon {
         /// Number of sides (>= 3).
         sides: u32,
-        /// Distance from the axis to each face (inscribed radius) [m].
+        /// Distance from the axis to each face (inscribed radius) \[m\].
         apothem_m: f64,
     },
 }
@@ -45,9 +45,9 @@ pub enum Shell {
 pub struct Lifters {
     /// Number of lifters, equally spaced.
     pub count: u32,
-    /// Radial height measured on the lifter's centre line [m].
+    /// Radial height measured on the lifter's centre line \[m\].
     pub height_m: f64,
-    /// Tangential width [m].
+    /// Tangential width \[m\].
     pub width_m: f64,
 }
 
@@ -71,15 +71,15 @@ pub enum GeometryError {
         "lifter_height_m = {height}: must be smaller than the shell's inscribed radius {radius} m"
     )]
     LiftersTooTall {
-        /// Lifter height [m].
+        /// Lifter height \[m\].
         height: f64,
-        /// Inscribed radius [m].
+        /// Inscribed radius \[m\].
         radius: f64,
     },
     /// Lifters wider than a face or than their share of the circumference.
     #[error("lifter_width_m = {width}: {count} lifters of this width do not fit ({reason})")]
     LiftersTooWide {
-        /// Lifter width [m].
+        /// Lifter width \[m\].
         width: f64,
         /// Lifter count.
         count: u32,
@@ -130,7 +130,7 @@ impl WallId {
 pub struct DrumGeometry {
     /// Shell cross-section.
     pub shell: Shell,
-    /// Internal length between the end walls (or the periodic slice length) [m].
+    /// Internal length between the end walls (or the periodic slice length) \[m\].
     pub length_m: f64,
     /// Lifter bars, if any.
     pub lifters: Option<Lifters>,
@@ -256,7 +256,7 @@ impl DrumGeometry {
         self
     }
 
-    /// Inscribed radius: the cylinder's radius or the polygon's apothem [m].
+    /// Inscribed radius: the cylinder's radius or the polygon's apothem \[m\].
     pub fn inscribed_radius_m(&self) -> f64 {
         match self.shell {
             Shell::Cylinder { radius_m } => radius_m,
@@ -264,7 +264,7 @@ impl DrumGeometry {
         }
     }
 
-    /// Circumscribed radius: the cylinder's radius or the polygon's corner radius [m].
+    /// Circumscribed radius: the cylinder's radius or the polygon's corner radius \[m\].
     pub fn circumscribed_radius_m(&self) -> f64 {
         match self.shell {
             Shell::Cylinder { radius_m } => radius_m,
@@ -272,7 +272,7 @@ impl DrumGeometry {
         }
     }
 
-    /// Side length of a polygon shell; the circumference for a cylinder [m].
+    /// Side length of a polygon shell; the circumference for a cylinder \[m\].
     pub fn side_m(&self) -> f64 {
         match self.shell {
             Shell::Cylinder { radius_m } => 2.0 * PI * radius_m,
@@ -323,18 +323,18 @@ impl DrumGeometry {
     }
 
     /// Diameter used in D9: the cylinder's, or that of the circle with the polygon's
-    /// cross-section area [m].
+    /// cross-section area \[m\].
     pub fn critical_speed_diameter_m(&self) -> f64 {
         (4.0 * self.shell_area_m2() / PI).sqrt()
     }
 
-    /// Critical speed N_c = 42.3 / sqrt(D) [rpm] (D9).
+    /// Critical speed N_c = 42.3 / sqrt(D) \[rpm\] (D9).
     pub fn critical_speed_rpm(&self) -> f64 {
         critical_speed_rpm(self.critical_speed_diameter_m())
     }
 
     /// Angle (counter-clockwise from 3 o'clock, at drum angle 0) of the outward normal
-    /// of polygon face `k`, or of lifter `l`'s centre line [rad].
+    /// of polygon face `k`, or of lifter `l`'s centre line \[rad\].
     fn base_angle(&self, index: u32, of: u32) -> f64 {
         -PI / 2.0 + 2.0 * PI * index as f64 / of as f64
     }
@@ -391,7 +391,7 @@ impl DrumGeometry {
     }
 }
 
-/// D9: critical speed of a drum of diameter `diameter_m` [rpm].
+/// D9: critical speed of a drum of diameter `diameter_m` \[rpm\].
 pub fn critical_speed_rpm(diameter_m: f64) -> f64 {
     42.3 / diameter_m.sqrt()
 }
@@ -401,7 +401,7 @@ pub fn critical_speed_rpm(diameter_m: f64) -> f64 {
 pub struct WallHit {
     /// Wall element code ([`WallId`]).
     pub id: u32,
-    /// Overlap [m].
+    /// Overlap \[m\].
     pub delta: f64,
     /// Unit normal from the ball's centre towards the wall.
     pub n: Vec3,
@@ -443,7 +443,7 @@ impl WallFrame {
     }
 
     /// Distance from a point's projection on the cross-section to the shell (positive
-    /// inside) [m].
+    /// inside) \[m\].
     pub fn shell_distance(&self, x: f64, y: f64) -> f64 {
         if self.faces.is_empty() {
             self.cylinder_r - (x * x + y * y).sqrt()

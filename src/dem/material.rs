@@ -19,14 +19,14 @@ use serde::Serialize;
 pub struct Material {
     /// Density [kg/m^3].
     pub density_kg_m3: f64,
-    /// Young's modulus E [Pa].
+    /// Young's modulus E \[Pa\].
     pub youngs_modulus_pa: f64,
     /// Poisson's ratio nu [-], in (-1, 0.5].
     pub poisson: f64,
 }
 
 impl Material {
-    /// Shear modulus G = E / (2 (1 + nu)) [Pa].
+    /// Shear modulus G = E / (2 (1 + nu)) \[Pa\].
     pub fn shear_modulus_pa(&self) -> f64 {
         self.youngs_modulus_pa / (2.0 * (1.0 + self.poisson))
     }
@@ -43,14 +43,14 @@ impl Material {
     }
 }
 
-/// Effective Young's modulus E* of two bodies in contact [Pa]:
+/// Effective Young's modulus E* of two bodies in contact \[Pa\]:
 /// 1/E* = (1 - nu_a^2)/E_a + (1 - nu_b^2)/E_b.
 pub fn effective_youngs_modulus(a: &Material, b: &Material) -> f64 {
     1.0 / ((1.0 - a.poisson * a.poisson) / a.youngs_modulus_pa
         + (1.0 - b.poisson * b.poisson) / b.youngs_modulus_pa)
 }
 
-/// Effective shear modulus G* of two bodies in contact (Mindlin) [Pa]:
+/// Effective shear modulus G* of two bodies in contact (Mindlin) \[Pa\]:
 /// 1/G* = (2 - nu_a)/G_a + (2 - nu_b)/G_b.
 pub fn effective_shear_modulus(a: &Material, b: &Material) -> f64 {
     1.0 / ((2.0 - a.poisson) / a.shear_modulus_pa() + (2.0 - b.poisson) / b.shear_modulus_pa())
@@ -67,7 +67,7 @@ pub fn damping_ratio(e: f64) -> f64 {
     l / (l * l + std::f64::consts::PI * std::f64::consts::PI).sqrt()
 }
 
-/// Rayleigh time of a sphere of radius `radius_m` (D12) [s]:
+/// Rayleigh time of a sphere of radius `radius_m` (D12) \[s\]:
 /// dt_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766).
 /// It is the time a Rayleigh surface wave needs to cross half the sphere; explicit DEM
 /// steps are usually 10-40 % of it.
@@ -76,14 +76,14 @@ pub fn rayleigh_time_s(radius_m: f64, m: &Material) -> f64 {
         / (0.1631 * m.poisson + 0.8766)
 }
 
-/// Duration of an undamped, frictionless Hertz impact [s] (Johnson 1985):
+/// Duration of an undamped, frictionless Hertz impact \[s\] (Johnson 1985):
 /// t_c = 2.868 (m*^2 / (R* E*^2 v))^(1/5), with reduced mass `m_eff_kg`, effective radius
 /// `r_eff_m`, effective modulus `e_eff_pa` and normal impact speed `speed_m_s`.
 pub fn hertz_contact_duration_s(m_eff_kg: f64, r_eff_m: f64, e_eff_pa: f64, speed_m_s: f64) -> f64 {
     2.868 * (m_eff_kg * m_eff_kg / (r_eff_m * e_eff_pa * e_eff_pa * speed_m_s)).powf(0.2)
 }
 
-/// Mass of a sphere of diameter `diameter_m` and density `density_kg_m3` [kg].
+/// Mass of a sphere of diameter `diameter_m` and density `density_kg_m3` \[kg\].
 pub fn sphere_mass_kg(diameter_m: f64, density_kg_m3: f64) -> f64 {
     density_kg_m3 * std::f64::consts::PI / 6.0 * diameter_m.powi(3)
 }

@@ -106,7 +106,7 @@ impl TorqueStats {
     }
 }
 
-/// Interval between snapshots of the charge profile [s] (20 ms, as in the LIGGGHTS
+/// Interval between snapshots of the charge profile \[s\] (20 ms, as in the LIGGGHTS
 /// cross-check).
 pub const PROFILE_INTERVAL_S: f64 = 0.02;
 
@@ -121,9 +121,9 @@ pub struct ChargeProfile {
 /// Shoulder and toe angles found by [`ChargeProfile::shoulder_toe`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ShoulderToe {
-    /// Shoulder angle [deg], counter-clockwise from 3 o'clock.
+    /// Shoulder angle \[deg\], counter-clockwise from 3 o'clock.
     pub shoulder_deg: f64,
-    /// Toe angle [deg], counter-clockwise from 3 o'clock.
+    /// Toe angle \[deg\], counter-clockwise from 3 o'clock.
     pub toe_deg: f64,
 }
 
@@ -215,7 +215,7 @@ impl ChargeProfile {
     }
 }
 
-/// Inclination of the charge's free surface [deg]: the angle to the horizontal of the
+/// Inclination of the charge's free surface \[deg\]: the angle to the horizontal of the
 /// major principal axis of the balls' positions in the cross-section (mass-weighted).
 /// For a bed filling less than half the drum, that axis is parallel to the free
 /// surface's chord; positive when the surface rises to the left, as it does in a drum

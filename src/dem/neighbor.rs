@@ -49,11 +49,11 @@ pub struct CellGrid {
 pub struct BallEscaped {
     /// Persistent ball id.
     pub id: u32,
-    /// Position x [m].
+    /// Position x \[m\].
     pub x: f64,
-    /// Position y [m].
+    /// Position y \[m\].
     pub y: f64,
-    /// Position z [m].
+    /// Position z \[m\].
     pub z: f64,
 }
 
@@ -69,7 +69,7 @@ fn spread_bits(mut v: u64) -> u64 {
 }
 
 impl CellGrid {
-    /// A grid covering [lo, hi] with cells of edge at least `min_cell` [m]. With
+    /// A grid covering [lo, hi] with cells of edge at least `min_cell` \[m\]. With
     /// `periodic_z` the z range must be exactly the periodic length, from lo.z = 0.
     pub fn new(lo: Vec3, hi: Vec3, min_cell: f64, periodic_z: bool) -> CellGrid {
         let ext = hi - lo;
@@ -184,7 +184,7 @@ impl CellGrid {
 /// Force and torque one pair puts on one of its balls.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairOut {
-    /// Force [N].
+    /// Force \[N\].
     pub f: Vec3,
     /// Torque about the ball's centre [N m].
     pub t: Vec3,
@@ -200,7 +200,7 @@ pub struct PairChunk {
     pub count: usize,
     /// Index of the chunk's first pair in the global pair arrays ([`NeighborList::out`]).
     pub base: usize,
-    /// Pairs of ball `first + k` are `start[k]..start[k + 1]` (chunk-local indices).
+    /// Pairs of ball `first + k` are `start\[k\]..start[k + 1]` (chunk-local indices).
     pub start: Vec<u32>,
     /// Second ball of each pair (always greater than the first).
     pub j: Vec<u32>,
@@ -227,13 +227,13 @@ pub struct NeighborList {
     /// Per ball: the summed force and torque of the pairs within its own chunk.
     pub own: Vec<PairOut>,
     /// Pairs from earlier chunks where ball i is second:
-    /// `rev[rev_start[i]..rev_start[i + 1]]`, global pair indices.
+    /// `rev[rev_start\[i\]..rev_start[i + 1]]`, global pair indices.
     pub rev_start: Vec<u32>,
     /// See `rev_start`.
     pub rev: Vec<u32>,
-    /// Ball positions at the last rebuild [m].
+    /// Ball positions at the last rebuild \[m\].
     pub x_build: Vec<Vec3>,
-    /// Skin: extra gap below which pairs are listed [m].
+    /// Skin: extra gap below which pairs are listed \[m\].
     pub skin: f64,
     /// Number of rebuilds so far.
     pub rebuilds: u64,
@@ -256,7 +256,7 @@ pub struct NeighborList {
 pub type LostContacts = Vec<(u32, u32, ContactState, ContactOnset)>;
 
 impl NeighborList {
-    /// An empty list over `grid` with the given skin [m]; `periodic_len` is the axial
+    /// An empty list over `grid` with the given skin \[m\]; `periodic_len` is the axial
     /// period for a periodic slice.
     pub fn new(grid: CellGrid, skin: f64, periodic_len: Option<f64>) -> NeighborList {
         NeighborList {

@@ -22,7 +22,7 @@ use super::vec3::Vec3;
 /// the contact forces use (see [`super::world`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Body {
-    /// Centre position [m].
+    /// Centre position \[m\].
     pub x: Vec3,
     /// Velocity of the centre [m/s].
     pub v: Vec3,
@@ -43,13 +43,13 @@ pub struct HalfStep {
 /// Constant properties of one ball.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BallProps {
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
     /// 1 / mass [1/kg].
     pub inv_mass: f64,
     /// 1 / moment of inertia (2/5 m r^2) [1/(kg m^2)].
     pub inv_inertia: f64,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
     /// Moment of inertia 2/5 m r^2 [kg m^2].
     pub inertia: f64,
@@ -86,9 +86,9 @@ pub struct WallIds {
 /// A ball size class.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct SizeClass {
-    /// Ball diameter [m].
+    /// Ball diameter \[m\].
     pub diameter_m: f64,
-    /// Mass of one ball [kg].
+    /// Mass of one ball \[kg\].
     pub mass_kg: f64,
     /// Number of balls of this size.
     pub count: usize,
@@ -143,12 +143,12 @@ impl Particles {
         id
     }
 
-    /// Mass of ball `i` [kg].
+    /// Mass of ball `i` \[kg\].
     pub fn mass(&self, i: usize) -> f64 {
         self.props[i].mass
     }
 
-    /// Total mass of the charge [kg].
+    /// Total mass of the charge \[kg\].
     pub fn total_mass_kg(&self) -> f64 {
         self.props.iter().map(|p| p.mass).sum()
     }
@@ -158,7 +158,7 @@ impl Particles {
         self.props.iter().position(|p| p.id == id)
     }
 
-    /// Translational plus rotational kinetic energy [J] of the velocities in `body`.
+    /// Translational plus rotational kinetic energy \[J\] of the velocities in `body`.
     pub fn kinetic_energy_j(&self) -> f64 {
         self.body
             .iter()

@@ -66,7 +66,7 @@ pub enum RunError {
     /// The simulation failed.
     #[error("at t = {time_s:.4} s: {source}")]
     Step {
-        /// Simulated time [s].
+        /// Simulated time \[s\].
         time_s: f64,
         /// What happened.
         source: StepError,
@@ -76,7 +76,7 @@ pub enum RunError {
 /// One row of the time series: averages over one sampling interval.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Sample {
-    /// Simulated time at the end of the interval [s].
+    /// Simulated time at the end of the interval \[s\].
     pub time_s: f64,
     /// Phase.
     pub phase: Phase,
@@ -84,9 +84,9 @@ pub struct Sample {
     pub drum_revolutions: f64,
     /// Mean drive torque over the interval [N m].
     pub torque_nm: f64,
-    /// Mean drive power over the interval [W].
+    /// Mean drive power over the interval \[W\].
     pub power_w: f64,
-    /// Kinetic energy of the charge at the end of the interval [J].
+    /// Kinetic energy of the charge at the end of the interval \[J\].
     pub kinetic_energy_j: f64,
     /// Touching ball-ball pairs at the end of the interval.
     pub ball_contacts: usize,
@@ -102,7 +102,7 @@ pub struct EventSummary {
     pub count: [u64; 4],
     /// Event rate [1/s] over all kinds.
     pub rate_per_s: f64,
-    /// Energy dissipated by finished events per unit time [W]; in steady state it
+    /// Energy dissipated by finished events per unit time \[W\]; in steady state it
     /// should be close to the drive power (contacts straddling the window ends make up
     /// the difference).
     pub dissipation_w: f64,
@@ -115,9 +115,9 @@ pub struct EventSummary {
 pub struct LayerAngles {
     /// Layer depth in largest-ball diameters.
     pub layer_diameters: u32,
-    /// Shoulder [deg].
+    /// Shoulder \[deg\].
     pub shoulder_deg: Option<f64>,
-    /// Toe [deg].
+    /// Toe \[deg\].
     pub toe_deg: Option<f64>,
 }
 
@@ -126,7 +126,7 @@ pub struct LayerAngles {
 pub struct RunSummary {
     /// The case's title.
     pub title: Option<String>,
-    /// Mean drive power over the measured revolutions [W].
+    /// Mean drive power over the measured revolutions \[W\].
     pub power_w: f64,
     /// Mean drive torque [N m].
     pub torque_nm: f64,
@@ -137,49 +137,49 @@ pub struct RunSummary {
     /// Relative change of the mean torque between the first and second half of the
     /// measured window (a steady-state check).
     pub torque_drift: f64,
-    /// Shoulder angle [deg] counter-clockwise from 3 o'clock (null if not found).
+    /// Shoulder angle \[deg\] counter-clockwise from 3 o'clock (null if not found).
     pub shoulder_deg: Option<f64>,
-    /// Toe angle [deg] counter-clockwise from 3 o'clock (null if not found).
+    /// Toe angle \[deg\] counter-clockwise from 3 o'clock (null if not found).
     pub toe_deg: Option<f64>,
-    /// Shoulder and toe [deg] with near-shell layers of 1 to 5 ball diameters (the
+    /// Shoulder and toe \[deg\] with near-shell layers of 1 to 5 ball diameters (the
     /// standard definition uses 4); the 1-diameter layer's shoulder is where the
     /// outermost monolayer leaves the shell.
     pub angle_sensitivity: Vec<LayerAngles>,
     /// Mean inclination of the charge's free surface (dynamic angle of repose in the
-    /// rolling and cascading regimes) [deg], see `measure::charge_inclination_deg`.
+    /// rolling and cascading regimes) \[deg\], see `measure::charge_inclination_deg`.
     pub charge_inclination_deg: f64,
     /// Number of balls.
     pub balls: usize,
     /// Ball sizes and counts.
     pub size_classes: Vec<SizeClass>,
-    /// Charge mass [kg].
+    /// Charge mass \[kg\].
     pub ball_mass_kg: f64,
     /// Ball filling J of D10 [-].
     pub filling_j: f64,
-    /// Drum speed [rpm].
+    /// Drum speed \[rpm\].
     pub rpm: f64,
-    /// Critical speed (D9) [rpm].
+    /// Critical speed (D9) \[rpm\].
     pub critical_speed_rpm: f64,
-    /// Diameter used in D9 [m] (the polygon's equal-area diameter).
+    /// Diameter used in D9 \[m\] (the polygon's equal-area diameter).
     pub critical_speed_diameter_m: f64,
     /// Speed as a fraction of critical.
     pub speed_fraction_critical: f64,
-    /// Time step [s].
+    /// Time step \[s\].
     pub dt_s: f64,
     /// Time step as a fraction of the Rayleigh time.
     pub dt_fraction_rayleigh: f64,
-    /// Rayleigh time (D12) of the smallest ball, reduced modulus [s].
+    /// Rayleigh time (D12) of the smallest ball, reduced modulus \[s\].
     pub rayleigh_time_s: f64,
-    /// Leapfrog stability limit of the stiffest contact, 2/omega_max [s].
+    /// Leapfrog stability limit of the stiffest contact, 2/omega_max \[s\].
     pub stability_limit_s: f64,
     /// Steps per Hertz contact of the shortest contact at the largest expected impact
     /// speed (accuracy indicator; 10 or more is comfortable).
     pub steps_per_fastest_contact: f64,
     /// Factor applied to the Young's and shear moduli of balls and wall.
     pub shear_modulus_scale: f64,
-    /// Ball Young's modulus used [Pa].
+    /// Ball Young's modulus used \[Pa\].
     pub youngs_modulus_ball_pa: f64,
-    /// Wall Young's modulus used [Pa].
+    /// Wall Young's modulus used \[Pa\].
     pub youngs_modulus_wall_pa: f64,
     /// Ball-ball coefficients.
     pub ball_ball: ContactCoefficients,
@@ -187,11 +187,11 @@ pub struct RunSummary {
     pub ball_wall: ContactCoefficients,
     /// Placement seed.
     pub seed: u64,
-    /// Total simulated time [s].
+    /// Total simulated time \[s\].
     pub simulated_s: f64,
-    /// Settling time [s].
+    /// Settling time \[s\].
     pub settle_s: f64,
-    /// Kinetic energy at the end of settling [J].
+    /// Kinetic energy at the end of settling \[J\].
     pub settle_kinetic_energy_j: f64,
     /// Warm-up revolutions actually run.
     pub warmup_revolutions: f64,
@@ -199,15 +199,15 @@ pub struct RunSummary {
     pub steady_state_detected: Option<bool>,
     /// Measured revolutions.
     pub revolutions: f64,
-    /// Measured time [s].
+    /// Measured time \[s\].
     pub measured_s: f64,
     /// Time steps taken.
     pub steps: u64,
-    /// Wall-clock time of the time stepping [s].
+    /// Wall-clock time of the time stepping \[s\].
     pub wall_s: f64,
-    /// Wall-clock time of filling and setup [s].
+    /// Wall-clock time of filling and setup \[s\].
     pub setup_s: f64,
-    /// Process CPU time, if the caller measured it [s].
+    /// Process CPU time, if the caller measured it \[s\].
     pub cpu_s: Option<f64>,
     /// balls x steps / wall_s.
     pub particle_steps_per_s: f64,
@@ -227,7 +227,7 @@ pub struct RunSummary {
     pub dropped_wall_contacts: u64,
     /// Contact events of the measured window.
     pub events: EventSummary,
-    /// Time per stage [s].
+    /// Time per stage \[s\].
     pub stage_times: StageTimes,
 }
 
@@ -238,7 +238,7 @@ pub struct RunOutput {
     pub summary: RunSummary,
     /// Time series.
     pub samples: Vec<Sample>,
-    /// Charge profile: (bin centre [deg], occupancy of the four-diameter layer next to
+    /// Charge profile: (bin centre \[deg\], occupancy of the four-diameter layer next to
     /// the shell relative to its 210-270 degree plateau [-]).
     pub charge_profile: Vec<(f64, f64)>,
 }
@@ -250,11 +250,11 @@ pub struct Prepared {
     pub world: DemWorld,
     /// Sizes and counts.
     pub classes: Vec<SizeClass>,
-    /// Time step [s].
+    /// Time step \[s\].
     pub dt_s: f64,
     /// Drum speed [rad/s].
     pub omega_rad_s: f64,
-    /// Setup wall time [s].
+    /// Setup wall time \[s\].
     pub setup_s: f64,
 }
 
@@ -604,7 +604,7 @@ pub fn run_prepared(
 }
 
 /// Duration of the shortest Hertz contact (smallest ball, ball-ball or ball-wall) at
-/// the largest expected impact speed [s].
+/// the largest expected impact speed \[s\].
 pub fn fastest_contact_s(case: &DemCase) -> f64 {
     let b = case.ball_material();
     let w = case.wall_material();

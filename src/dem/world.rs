@@ -57,7 +57,7 @@ pub struct ContactTable {
 /// Inputs of a [`ContactTable`].
 #[derive(Clone, Copy, Debug)]
 pub struct ContactSetup<'a> {
-    /// (radius [m], mass [kg]) of each ball size class.
+    /// (radius \[m\], mass \[kg\]) of each ball size class.
     pub classes: &'a [(f64, f64)],
     /// Ball material (after any modulus scaling).
     pub ball: Material,
@@ -141,11 +141,11 @@ impl ContactTable {
 /// Numerical parameters of a world.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct WorldParams {
-    /// Time step [s].
+    /// Time step \[s\].
     pub dt_s: f64,
     /// Gravity [m/s^2] (normally (0, -9.81, 0)).
     pub gravity: Vec3,
-    /// Verlet-list skin [m]. Larger skins mean fewer rebuilds but longer lists.
+    /// Verlet-list skin \[m\]. Larger skins mean fewer rebuilds but longer lists.
     pub skin_m: f64,
     /// Re-sort balls in cell order at the first rebuild after this many steps.
     pub sort_interval_steps: u64,
@@ -166,7 +166,7 @@ pub struct StepReport {
     /// Drive torque on the charge about the drum axis, positive in the sense of
     /// rotation (clockwise seen from the front) [N m].
     pub drive_torque_nm: f64,
-    /// Kinetic energy (translation + rotation) at the step's start time [J].
+    /// Kinetic energy (translation + rotation) at the step's start time \[J\].
     pub kinetic_energy_j: f64,
     /// Touching ball-ball pairs.
     pub ball_contacts: usize,
@@ -176,7 +176,7 @@ pub struct StepReport {
     pub listed_pairs: usize,
 }
 
-/// Cumulative wall-clock time per stage [s] (rapier-style counters).
+/// Cumulative wall-clock time per stage \[s\] (rapier-style counters).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct StageTimes {
     /// Neighbour-list rebuilds and re-sorting.
@@ -367,7 +367,7 @@ impl DemWorld {
         &self.nlist
     }
 
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub fn time_s(&self) -> f64 {
         self.time_s
     }
@@ -377,7 +377,7 @@ impl DemWorld {
         self.steps
     }
 
-    /// Drum angle, counter-clockwise from its start [rad] (decreases while the drum
+    /// Drum angle, counter-clockwise from its start \[rad\] (decreases while the drum
     /// turns clockwise).
     pub fn drum_angle_rad(&self) -> f64 {
         self.drum_angle_rad

@@ -77,7 +77,7 @@ impl RunObserver for Bar {
     }
 }
 
-/// Process CPU time (user + system) from /proc/self/stat [s]; Linux only.
+/// Process CPU time (user + system) from /proc/self/stat \[s\]; Linux only.
 fn cpu_time_s() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/stat").ok()?;
     let rest = &s[s.rfind(')')? + 2..];
