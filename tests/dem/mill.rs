@@ -127,3 +127,35 @@ fn polydisperse_charge_in_a_periodic_slice() {
     // no end walls in a periodic slice
     assert_eq!(s.events.count[3], 0);
 }
+
+#[test]
+fn warm_up_extends_until_the_torque_is_steady() {
+    // a loose tolerance is met after two extra revolutions; a vanishing one never is,
+    // and the warm-up stops at its cap
+    let run = |tol: &str| {
+        let c = case(
+            "diameter_m = 0.15\nlength_m = 0.04\nlifters = 4\nlifter_height_m = 0.006\nlifter_width_m = 0.01",
+            "diameter_m = 0.01\ncount = 200",
+            &format!(
+                "warmup_revolutions = 0.2\nrevolutions = 0.2\nsteady_state_tolerance = {tol}\nmax_warmup_revolutions = 3.2"
+            ),
+        );
+        run_case(&c, &mut NoProgress, &mut EventTotals::default())
+            .unwrap()
+            .summary
+    };
+    let loose = run("0.9");
+    assert_eq!(loose.steady_state_detected, Some(true));
+    assert!(
+        (loose.warmup_revolutions - 2.2).abs() < 0.01,
+        "{}",
+        loose.warmup_revolutions
+    );
+    let strict = run("1e-9");
+    assert_eq!(strict.steady_state_detected, Some(false));
+    assert!(
+        (strict.warmup_revolutions - 3.2).abs() < 0.01,
+        "{}",
+        strict.warmup_revolutions
+    );
+}
