@@ -163,5 +163,11 @@ fn scaling(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, thesis_case, scaling);
+criterion_group! {
+    name = benches;
+    // no plots: with the crate's plotters features (ab_glyph, no system fonts)
+    // criterion's plotting backend has no font and panics
+    config = Criterion::default().without_plots();
+    targets = thesis_case, scaling
+}
 criterion_main!(benches);

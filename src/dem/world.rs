@@ -6,9 +6,10 @@
 //! 1. rebuild the Verlet list if a ball moved more than half the skin (re-sorting balls
 //!    in cell order every `sort_interval_steps`);
 //! 2. ball-ball forces (D11), chunk-parallel over the half list: each pair is evaluated
-//!    once, its force on the first ball summed locally, its force on the second ball
-//!    written to a per-pair buffer;
-//! 3. per ball, chunk-parallel: gather the pair forces, add gravity and the analytic
+//!    once; its force on the first ball, and on the second ball when that ball is in the
+//!    same chunk, is summed per ball; a reaction on a ball of a later chunk goes to a
+//!    per-pair buffer;
+//! 3. per ball, chunk-parallel: gather the buffered reactions, add gravity and the analytic
 //!    wall contacts (shell, lifters, end walls, all moving with the drum), then advance
 //!    with the leapfrog form of velocity Verlet (kick dt, drift dt; the first step kicks
 //!    dt/2), which is symplectic and second order;
