@@ -26,7 +26,7 @@ use super::vec3::Vec3;
 use rayon::prelude::*;
 
 /// Balls per chunk of the parallel loops.
-pub const CHUNK: usize = 256;
+pub const CHUNK: usize = 512;
 
 /// Most neighbours one ball may have within its cut-off (a 38 mm ball among 19 mm
 /// balls with a quarter-diameter skin has under 100).
