@@ -13,6 +13,30 @@
 //!    contact events (passed to the caller's handler and summed for an energy check).
 //!
 //! Progress reaches the caller through [`RunObserver`]; the library does no I/O.
+//!
+//! ```no_run
+//! use grindkin::dem::config::DemCase;
+//! use grindkin::dem::events::{ContactEvent, ContactEventHandler, PairKind};
+//! use grindkin::dem::run::{run_case, NoProgress};
+//!
+//! /// Collects the impact energy of every ball-ball contact of the measured window.
+//! struct Impacts(Vec<f64>);
+//!
+//! impl ContactEventHandler for Impacts {
+//!     fn handle_contact_event(&mut self, e: &ContactEvent) {
+//!         if e.kind == PairKind::BallBall {
+//!             self.0.push(e.impact_energy_j);
+//!         }
+//!     }
+//! }
+//!
+//! let text = std::fs::read_to_string("examples/dem/thesis_no_lifters.toml")?;
+//! let case = DemCase::from_toml_str(&text)?;
+//! let mut impacts = Impacts(Vec::new());
+//! let out = run_case(&case, &mut NoProgress, &mut impacts)?;
+//! println!("{:.1} W, {} ball-ball impacts", out.summary.power_w, impacts.0.len());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use super::config::{DemCase, TimeStep};
 use super::contact::ContactCoefficients;
