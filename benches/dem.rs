@@ -12,6 +12,8 @@
 //! (all threads, from /proc/self/task/*/schedstat) of a fixed block of steps, and the
 //! ratio of 2-thread to 1-thread throughput measured in the same run.
 //!
+//! Results, with LIGGGHTS 3.8 on the same case in the same session: docs/dem.md, "Speed".
+//!
 //! Run: `cargo bench --bench dem` (about 10 minutes); one group:
 //! `cargo bench --bench dem -- dem_39kg`.
 
