@@ -1,47 +1,28 @@
 //! `grindkin dem run`: the command writes its outputs, reports bad cases by key, and
 //! never replaces the user's input.
 
+use super::common::case_toml;
 use assert_cmd::Command;
 use predicates::prelude::*;
 
-const TINY: &str = r#"
-title = "tiny mill"
-[drum]
-diameter_m = 0.15
-length_m = 0.05
-lifters = 4
-lifter_height_m = 0.006
-lifter_width_m = 0.01
-[balls]
-diameter_m = 0.01
-density = 7800.0
-youngs_modulus = 2.08e11
-poisson = 0.3
-count = 250
-[wall]
-density = 1522.0
-youngs_modulus = 3.33e11
-poisson = 0.5
-[contact]
-restitution_ball_ball = 0.75
-restitution_ball_wall = 0.45
-friction_ball_ball = 0.5
-friction_ball_wall = 0.65
-rolling_ball_ball = 0.02
-rolling_ball_wall = 0.01
-[run]
-speed_fraction_critical = 0.75
-settle_s = 0.2
-warmup_revolutions = 0.2
-revolutions = 0.3
-shear_modulus_scale = 1e-3
-"#;
+/// A tiny mill (250 balls, a fraction of a revolution) for the command-line checks.
+fn tiny() -> String {
+    format!(
+        "title = \"tiny mill\"\n{}",
+        case_toml(
+            "diameter_m = 0.15\nlength_m = 0.05\nlifters = 4\nlifter_height_m = 0.006\nlifter_width_m = 0.01",
+            "diameter_m = 0.01\ncount = 250",
+            "speed_fraction_critical = 0.75\nsettle_s = 0.2\nwarmup_revolutions = 0.2\n\
+             revolutions = 0.3\nshear_modulus_scale = 1e-3",
+        )
+    )
+}
 
 #[test]
 fn run_writes_summary_and_timeseries() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("tiny.toml");
-    std::fs::write(&cfg, TINY).unwrap();
+    std::fs::write(&cfg, tiny()).unwrap();
     let out = dir.path().join("out");
     Command::cargo_bin("grindkin")
         .unwrap()
@@ -96,7 +77,7 @@ fn bad_case_names_the_key() {
     let cfg = dir.path().join("bad.toml");
     std::fs::write(
         &cfg,
-        TINY.replace(
+        tiny().replace(
             "restitution_ball_wall = 0.45",
             "restitution_ball_wall = 1.45",
         ),
@@ -121,7 +102,7 @@ fn the_input_is_never_overwritten() {
     let dir = tempfile::tempdir().unwrap();
     // a user who keeps the case as summary.json in the output folder
     let cfg = dir.path().join("summary.json");
-    std::fs::write(&cfg, TINY).unwrap();
+    std::fs::write(&cfg, tiny()).unwrap();
     Command::cargo_bin("grindkin")
         .unwrap()
         .args(["dem", "run"])
@@ -131,5 +112,5 @@ fn the_input_is_never_overwritten() {
         .assert()
         .failure()
         .stderr(predicate::str::contains("refusing to overwrite"));
-    assert_eq!(std::fs::read_to_string(&cfg).unwrap(), TINY);
+    assert_eq!(std::fs::read_to_string(&cfg).unwrap(), tiny());
 }

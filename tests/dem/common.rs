@@ -92,3 +92,40 @@ pub fn set_velocity(w: &mut DemWorld, id: u32, v: Vec3) {
     let i = w.particles().index_of(id).unwrap();
     w.particles_mut().body[i].v = v;
 }
+
+/// The thesis rig's contact coefficients (DOMAIN.md §8) as a case file's `[contact]` body.
+pub const THESIS_CONTACT: &str = "restitution_ball_ball = 0.75
+restitution_ball_wall = 0.45
+friction_ball_ball = 0.5
+friction_ball_wall = 0.65
+rolling_ball_ball = 0.02
+rolling_ball_wall = 0.01";
+
+/// A case file with the thesis's steel balls, boundary material and the given contact
+/// coefficients; `drum`, `balls` (size and amount) and `run` are the bodies of those
+/// tables.
+pub fn case_toml_with_contact(drum: &str, balls: &str, contact: &str, run: &str) -> String {
+    format!(
+        "[drum]
+{drum}
+[balls]
+{balls}
+density = 7800.0
+youngs_modulus = 2.08e11
+poisson = 0.3
+[wall]
+density = 1522.0
+youngs_modulus = 3.33e11
+poisson = 0.5
+[contact]
+{contact}
+[run]
+{run}
+"
+    )
+}
+
+/// [`case_toml_with_contact`] with the thesis's contact coefficients.
+pub fn case_toml(drum: &str, balls: &str, run: &str) -> String {
+    case_toml_with_contact(drum, balls, THESIS_CONTACT, run)
+}

@@ -1,37 +1,21 @@
 //! Bad case files get clear errors that name the key and the value.
 
+use super::common::case_toml;
 use grindkin::dem::config::DemCase;
 
-const GOOD: &str = r#"
-[drum]
-diameter_m = 0.35
-length_m = 0.355
-[balls]
-diameter_m = 0.01215
-density = 7800.0
-youngs_modulus = 2.08e11
-poisson = 0.3
-mass_kg = 39.0
-[wall]
-density = 1522.0
-youngs_modulus = 3.33e11
-poisson = 0.5
-[contact]
-restitution_ball_ball = 0.75
-restitution_ball_wall = 0.45
-friction_ball_ball = 0.5
-friction_ball_wall = 0.65
-rolling_ball_ball = 0.02
-rolling_ball_wall = 0.01
-[run]
-speed_fraction_critical = 0.75
-shear_modulus_scale = 1e-3
-"#;
+/// The thesis rig (DOMAIN.md §8), a valid case that each test spoils in one place.
+fn good() -> String {
+    case_toml(
+        "diameter_m = 0.35\nlength_m = 0.355",
+        "diameter_m = 0.01215\nmass_kg = 39.0",
+        "speed_fraction_critical = 0.75\nshear_modulus_scale = 1e-3",
+    )
+}
 
-/// The error for GOOD with `from` replaced by `to`; panics if the case is accepted.
+/// The error for the good case with `from` replaced by `to`; panics if the case is accepted.
 fn error(from: &str, to: &str) -> String {
-    assert!(GOOD.contains(from), "{from}");
-    let text = GOOD.replacen(from, to, 1);
+    assert!(good().contains(from), "{from}");
+    let text = good().replacen(from, to, 1);
     match DemCase::from_toml_str(&text) {
         Ok(_) => panic!("accepted a bad case: {from} -> {to}"),
         Err(e) => e.to_string(),
@@ -46,7 +30,7 @@ fn has(msg: &str, parts: &[&str]) {
 
 #[test]
 fn the_good_case_is_accepted() {
-    DemCase::from_toml_str(GOOD).unwrap();
+    DemCase::from_toml_str(&good()).unwrap();
 }
 
 #[test]
@@ -131,7 +115,7 @@ fn restitution_outside_zero_one_is_rejected() {
         &["contact.restitution_ball_wall", "1.5"],
     );
     // e = 1 (elastic) is allowed
-    let text = GOOD.replace(
+    let text = good().replace(
         "restitution_ball_ball = 0.75",
         "restitution_ball_ball = 1.0",
     );
@@ -145,7 +129,7 @@ fn filling_above_what_fits_is_rejected() {
         &["balls.filling", "1.3", "fits"],
     );
     // 200 kg fits no 0.35 x 0.355 m drum: the placement reports it
-    let text = GOOD.replace("mass_kg = 39.0", "mass_kg = 200.0");
+    let text = good().replace("mass_kg = 39.0", "mass_kg = 200.0");
     let case = DemCase::from_toml_str(&text).unwrap();
     let err = grindkin::dem::run::prepare(&case).unwrap_err().to_string();
     has(&err, &["does not fit"]);
@@ -188,7 +172,7 @@ fn polygons_need_three_sides() {
         &["drum.shape", "octagon"],
     );
     // a triangle is a valid polygon
-    let text = GOOD.replace(
+    let text = good().replace(
         "diameter_m = 0.35",
         "shape = \"polygon\"\nsides = 3\ndiameter_m = 0.35",
     );

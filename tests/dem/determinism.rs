@@ -4,43 +4,23 @@
 //! only its own buffers, and every sum runs in chunk order. So the same case gives the
 //! same bits on every run, and the number of threads does not change them either.
 
+use super::common::case_toml;
 use grindkin::dem::config::DemCase;
 use grindkin::dem::events::{CollectEvents, ContactEvent};
 use grindkin::dem::run::prepare;
 
-const CASE: &str = r#"
-[drum]
-diameter_m = 0.25
-length_m = 0.1
-lifters = 6
-lifter_height_m = 0.01
-lifter_width_m = 0.015
-[balls]
-sizes = [{ diameter_m = 0.012, mass_fraction = 0.6 }, { diameter_m = 0.008, mass_fraction = 0.4 }]
-density = 7800.0
-youngs_modulus = 2.08e11
-poisson = 0.3
-filling = 0.3
-[wall]
-density = 1522.0
-youngs_modulus = 3.33e11
-poisson = 0.5
-[contact]
-restitution_ball_ball = 0.75
-restitution_ball_wall = 0.45
-friction_ball_ball = 0.5
-friction_ball_wall = 0.65
-rolling_ball_ball = 0.02
-rolling_ball_wall = 0.01
-[run]
-speed_fraction_critical = 0.75
-shear_modulus_scale = 1e-3
-seed = 42
-"#;
+/// A polydisperse charge in a small mill with lifters.
+fn case_text() -> String {
+    case_toml(
+        "diameter_m = 0.25\nlength_m = 0.1\nlifters = 6\nlifter_height_m = 0.01\nlifter_width_m = 0.015",
+        "sizes = [{ diameter_m = 0.012, mass_fraction = 0.6 }, { diameter_m = 0.008, mass_fraction = 0.4 }]\nfilling = 0.3",
+        "speed_fraction_critical = 0.75\nshear_modulus_scale = 1e-3\nseed = 42",
+    )
+}
 
 /// Positions and velocities bit patterns by ball id, the torque series and the events.
 fn run(threads: usize, seed: u64) -> (Vec<[u64; 6]>, Vec<u64>, Vec<ContactEvent>) {
-    let text = CASE.replace("seed = 42", &format!("seed = {seed}"));
+    let text = case_text().replace("seed = 42", &format!("seed = {seed}"));
     let case = DemCase::from_toml_str(&text).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -8,37 +8,18 @@
 //! - A hexagonal drum with lifters on alternate faces and a polydisperse charge in a
 //!   periodic slice run and give the same kind of answers.
 
+use super::common::case_toml;
 use grindkin::dem::config::DemCase;
 use grindkin::dem::events::EventTotals;
 use grindkin::dem::run::{run_case, NoProgress, Phase};
 
 fn case(drum: &str, balls: &str, run: &str) -> DemCase {
-    let text = format!(
-        r#"
-[drum]
-{drum}
-[balls]
-{balls}
-density = 7800.0
-youngs_modulus = 2.08e11
-poisson = 0.3
-[wall]
-density = 1522.0
-youngs_modulus = 3.33e11
-poisson = 0.5
-[contact]
-restitution_ball_ball = 0.75
-restitution_ball_wall = 0.45
-friction_ball_ball = 0.5
-friction_ball_wall = 0.65
-rolling_ball_ball = 0.02
-rolling_ball_wall = 0.01
-[run]
-speed_fraction_critical = 0.75
-shear_modulus_scale = 1e-3
-settle_s = 0.3
-{run}
-"#
+    let text = case_toml(
+        drum,
+        balls,
+        &format!(
+            "speed_fraction_critical = 0.75\nshear_modulus_scale = 1e-3\nsettle_s = 0.3\n{run}"
+        ),
     );
     DemCase::from_toml_str(&text).unwrap()
 }

@@ -6,42 +6,22 @@
 //! rolling resistance the balls cannot hold a slope and the surface stays nearly flat,
 //! which shows the measurement responds to the physics.
 
+use super::common::case_toml_with_contact;
 use grindkin::dem::config::DemCase;
 use grindkin::dem::events::NoEvents;
 use grindkin::dem::run::{run_case, NoProgress};
 
 fn case(friction: f64, rolling: f64) -> DemCase {
-    let text = format!(
-        r#"
-[drum]
-diameter_m = 0.16
-length_m = 0.05
-periodic = true
-[balls]
-diameter_m = 0.008
-density = 7800.0
-youngs_modulus = 2.08e11
-poisson = 0.3
-filling = 0.35
-[wall]
-density = 1522.0
-youngs_modulus = 3.33e11
-poisson = 0.5
-[contact]
-restitution_ball_ball = 0.75
-restitution_ball_wall = 0.45
-friction_ball_ball = {friction}
-friction_ball_wall = {friction}
-rolling_ball_ball = {rolling}
-rolling_ball_wall = {rolling}
-[run]
-speed_fraction_critical = 0.2
-settle_s = 0.4
-warmup_revolutions = 0.1
-revolutions = 0.25
-shear_modulus_scale = 1e-3
-seed = 3
-"#
+    let text = case_toml_with_contact(
+        "diameter_m = 0.16\nlength_m = 0.05\nperiodic = true",
+        "diameter_m = 0.008\nfilling = 0.35",
+        &format!(
+            "restitution_ball_ball = 0.75\nrestitution_ball_wall = 0.45\n\
+             friction_ball_ball = {friction}\nfriction_ball_wall = {friction}\n\
+             rolling_ball_ball = {rolling}\nrolling_ball_wall = {rolling}"
+        ),
+        "speed_fraction_critical = 0.2\nsettle_s = 0.4\nwarmup_revolutions = 0.1\n\
+         revolutions = 0.25\nshear_modulus_scale = 1e-3\nseed = 3",
     );
     DemCase::from_toml_str(&text).unwrap()
 }
