@@ -111,6 +111,10 @@ pub struct LineChart {
     pub series: Vec<Series>,
     /// Where the legend goes.
     pub legend: Legend,
+    /// Equal scales on both (linear) axes, so a circle stays a circle (pictures in
+    /// physical space, such as a drum's cross-section): the shorter range is widened
+    /// about its centre until a metre takes as many pixels across as up.
+    pub equal_aspect: bool,
 }
 
 /// Corner of the plot area holding the legend.
@@ -217,13 +221,32 @@ impl Figure for LineChart {
                 self.y_log,
             )
         });
+        let builder = || {
+            let mut b = ChartBuilder::on(root);
+            b.caption(&self.title, ("sans-serif", 26))
+                .margin(18)
+                .x_label_area_size(55)
+                .y_label_area_size(75);
+            b
+        };
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut builder = ChartBuilder::on(root);
-        builder
-            .caption(&self.title, ("sans-serif", 26))
-            .margin(18)
-            .x_label_area_size(55)
-            .y_label_area_size(75);
+        let (mut x, mut y) = (x, y);
+        if self.equal_aspect && !self.x_log && !self.y_log {
+            // measure the plotting area, then widen the shorter range to equal scales
+            let probe = builder()
+                .build_cartesian_2d(x.0..x.1, y.0..y.1)
+                .map_err(|e| e.to_string())?;
+            let (w, h) = probe.plotting_area().dim_in_pixel();
+            let per_px = ((x.1 - x.0) / w.max(1) as f64).max((y.1 - y.0) / h.max(1) as f64);
+            let widen = |r: (f64, f64), px: u32| {
+                let (c, half) = (0.5 * (r.0 + r.1), 0.5 * per_px * px as f64);
+                (c - half, c + half)
+            };
+            x = widen(x, w);
+            y = widen(y, h);
+            root.fill(&WHITE).map_err(|e| e.to_string())?;
+        }
+        let mut builder = builder();
         // The four axis combinations are distinct coordinate types in plotters.
         match (self.x_log, self.y_log) {
             (false, false) => {

@@ -391,6 +391,63 @@ impl DrumGeometry {
     }
 }
 
+/// The drum's cross-section seen from the front (x to 3 o'clock, y up), for pictures:
+/// the shell's inner outline and each lifter's outline, as closed polylines (first
+/// point repeated) in metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CrossSection {
+    /// The shell's inner outline \[m\].
+    pub shell_m: Vec<(f64, f64)>,
+    /// One outline per lifter bar \[m\].
+    pub lifters_m: Vec<Vec<(f64, f64)>>,
+}
+
+impl DrumGeometry {
+    /// The cross-section at drum angle `angle_rad` (counter-clockwise positive, as in
+    /// [`DrumGeometry::frame`]). A cylinder is drawn as a 360-gon; a lifter as its bar
+    /// from its top face to the inscribed radius.
+    pub fn cross_section(&self, angle_rad: f64) -> CrossSection {
+        let shell_m = match self.shell {
+            Shell::Cylinder { radius_m } => (0..=360)
+                .map(|k| {
+                    let a = k as f64 * PI / 180.0;
+                    (radius_m * a.cos(), radius_m * a.sin())
+                })
+                .collect(),
+            Shell::Polygon { sides, apothem_m } => {
+                // vertices lie half a face away from the face normals
+                let half = PI / sides as f64;
+                let circumradius = apothem_m / half.cos();
+                (0..=sides)
+                    .map(|k| {
+                        let a = self.base_angle(k, sides) + half + angle_rad;
+                        (circumradius * a.cos(), circumradius * a.sin())
+                    })
+                    .collect()
+            }
+        };
+        let frame = self.frame(angle_rad, 0.0);
+        let outer = self.inscribed_radius_m();
+        let lifters_m = frame
+            .lifters
+            .iter()
+            .map(|&[c, s]| {
+                [
+                    (frame.u_top, -frame.half_w),
+                    (outer, -frame.half_w),
+                    (outer, frame.half_w),
+                    (frame.u_top, frame.half_w),
+                    (frame.u_top, -frame.half_w),
+                ]
+                .iter()
+                .map(|&(u, v)| (u * c - v * s, u * s + v * c))
+                .collect()
+            })
+            .collect();
+        CrossSection { shell_m, lifters_m }
+    }
+}
+
 /// D9: critical speed of a drum of diameter `diameter_m` \[rpm\].
 pub fn critical_speed_rpm(diameter_m: f64) -> f64 {
     42.3 / diameter_m.sqrt()
@@ -597,6 +654,42 @@ mod tests {
             .critical_speed_diameter_m();
         assert!((d - 0.3340).abs() < 5e-4, "{d}");
         assert!((critical_speed_rpm(d) - 73.19).abs() < 0.1);
+    }
+
+    #[test]
+    fn cross_section_outlines_lie_on_the_walls() {
+        // an octagon of side 134.71 mm with 4 lifters, turned by 0.3 rad
+        let g = DrumGeometry::polygon_from_side(8, 0.13471, 0.355)
+            .unwrap()
+            .with_lifters(4, 0.01, 0.02)
+            .unwrap();
+        let angle = 0.3;
+        let cs = g.cross_section(angle);
+        let frame = g.frame(angle, 0.0);
+        assert_eq!(cs.shell_m.len(), 9);
+        assert_eq!(cs.shell_m[0], cs.shell_m[8]);
+        for e in cs.shell_m.windows(2) {
+            // each edge is a face: its midpoint at the apothem, its length the side
+            let mid = Vec3::new(0.5 * (e[0].0 + e[1].0), 0.5 * (e[0].1 + e[1].1), 0.1);
+            assert!((mid.x.hypot(mid.y) - g.inscribed_radius_m()).abs() < 1e-12);
+            let side = (e[1].0 - e[0].0).hypot(e[1].1 - e[0].1);
+            assert!((side - 0.13471).abs() < 1e-9, "{side}");
+            assert!(frame.shell_distance(mid.x, mid.y).abs() < 1e-12);
+        }
+        assert_eq!(cs.lifters_m.len(), 4);
+        for l in &cs.lifters_m {
+            // the centre of a lifter's top face is a lifter wall point: a small ball
+            // just above it touches exactly that lifter
+            let top = (0.5 * (l[0].0 + l[3].0), 0.5 * (l[0].1 + l[3].1));
+            let r = top.0.hypot(top.1);
+            assert!((r - (g.inscribed_radius_m() - 0.01)).abs() < 1e-12);
+            let inward = 1.0 - 0.002 / r;
+            let p = Vec3::new(top.0 * inward, top.1 * inward, 0.1);
+            let mut hits = [WallHit::default(); MAX_WALL_HITS];
+            let n = frame.hits(p, 0.003, &mut hits);
+            assert_eq!(n, 1, "{p:?}");
+            assert!((hits[0].delta - 0.001).abs() < 1e-9, "{:?}", hits[0]);
+        }
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //! D10. It measures drive torque and power, the charge's shoulder and toe angles, and
 //! tracks every contact from first touch to separation for collision-energy spectra.
 //!
-//! Modules by concept (rapier-style: plain data, no globals, no I/O):
+//! Modules by concept (rapier-style: plain data, no globals, no I/O outside [`report`]):
 //! - [`vec3`]: the 3-vector of the hot loops;
 //! - [`material`]: moduli, restitution damping ratio, Rayleigh time, Hertz duration;
 //! - [`geometry`]: the analytic drum (shell, lifters, end walls), critical speed;
@@ -21,7 +21,8 @@
 //! - [`fill`]: ball sizes from a mass, count or filling, and overlap-free placement;
 //! - [`measure`]: torque/power statistics and the shoulder and toe angles;
 //! - [`config`]: the TOML case description and its validation;
-//! - [`run`]: settle, warm up and measure a case.
+//! - [`run`]: settle, warm up and measure a case;
+//! - [`report`]: pictures of a run (PNG + SVG), the one module that writes files.
 
 pub mod config;
 pub mod contact;
@@ -32,6 +33,7 @@ pub mod material;
 pub mod measure;
 pub mod neighbor;
 pub mod particles;
+pub mod report;
 pub mod run;
 pub mod vec3;
 pub mod world;

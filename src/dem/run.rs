@@ -265,6 +265,61 @@ pub struct RunOutput {
     /// Charge profile: (bin centre \[deg\], occupancy of the four-diameter layer next to
     /// the shell relative to its 210-270 degree plateau [-]).
     pub charge_profile: Vec<(f64, f64)>,
+    /// The charge at the end of the measured window.
+    pub snapshot: ChargeSnapshot,
+}
+
+/// The state of the charge at one instant, for pictures (the front view of the
+/// charge) and for checks.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChargeSnapshot {
+    /// Simulated time \[s\].
+    pub time_s: f64,
+    /// Drum angle, counter-clockwise positive (the drum turns clockwise) \[rad\].
+    pub drum_angle_rad: f64,
+    /// Speed of the shell's inscribed circle, omega R [m/s]: the scale of ball speeds.
+    pub tip_speed_m_s: f64,
+    /// Every ball.
+    pub balls: Vec<BallState>,
+}
+
+/// One ball in a [`ChargeSnapshot`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct BallState {
+    /// Centre, x (to 3 o'clock seen from the front) \[m\].
+    pub x_m: f64,
+    /// Centre, y (up) \[m\].
+    pub y_m: f64,
+    /// Centre, z (axial, from the back end wall) \[m\].
+    pub z_m: f64,
+    /// Radius \[m\].
+    pub radius_m: f64,
+    /// Speed of the centre [m/s].
+    pub speed_m_s: f64,
+}
+
+impl ChargeSnapshot {
+    /// The current state of `world`.
+    pub fn of(world: &DemWorld) -> ChargeSnapshot {
+        let p = world.particles();
+        ChargeSnapshot {
+            time_s: world.time_s(),
+            drum_angle_rad: world.drum_angle_rad(),
+            tip_speed_m_s: world.drum_omega_z().abs() * world.geometry().inscribed_radius_m(),
+            balls: p
+                .body
+                .iter()
+                .zip(&p.props)
+                .map(|(b, q)| BallState {
+                    x_m: b.x.x,
+                    y_m: b.x.y,
+                    z_m: b.x.z,
+                    radius_m: q.radius,
+                    speed_m_s: b.v.norm(),
+                })
+                .collect(),
+        }
+    }
 }
 
 /// A case turned into a world, ready to run.
@@ -624,6 +679,7 @@ pub fn run_prepared(
         summary,
         samples,
         charge_profile,
+        snapshot: ChargeSnapshot::of(&world),
     })
 }
 

@@ -64,6 +64,24 @@ fn run_writes_summary_and_timeseries() {
     assert!(ts.lines().count() > 50);
     assert!(out.join("charge_profile.csv").exists());
     assert!(out.join("case.json").exists());
+    // the end state: one row per ball, inside the drum
+    let snap = std::fs::read_to_string(out.join("snapshot.csv")).unwrap();
+    assert!(snap.starts_with("x_m,y_m,z_m,radius_m,speed_m_s"));
+    assert_eq!(snap.lines().count(), 251);
+    for row in snap.lines().skip(1) {
+        let v: Vec<f64> = row.split(',').map(|x| x.parse().unwrap()).collect();
+        assert!(v[0].hypot(v[1]) < 0.075 - 0.005 + 1e-4, "{row}");
+    }
+    for plot in ["torque", "charge_profile", "charge"] {
+        for ext in ["png", "svg"] {
+            let p = out.join(format!("{plot}.{ext}"));
+            assert!(
+                std::fs::metadata(&p).unwrap().len() > 1000,
+                "{}",
+                p.display()
+            );
+        }
+    }
     // no temporary files left behind
     for e in std::fs::read_dir(&out).unwrap() {
         let name = e.unwrap().file_name().into_string().unwrap();
@@ -113,4 +131,34 @@ fn the_input_is_never_overwritten() {
         .failure()
         .stderr(predicate::str::contains("refusing to overwrite"));
     assert_eq!(std::fs::read_to_string(&cfg).unwrap(), tiny());
+}
+
+#[test]
+fn a_folder_grindkin_did_not_make_needs_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, tiny()).unwrap();
+    let out = dir.path().join("mine");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "my notes").unwrap();
+    let run = |force: bool| {
+        let mut c = Command::cargo_bin("grindkin").unwrap();
+        c.args(["dem", "run"]).arg(&cfg).arg("--out").arg(&out);
+        if force {
+            c.arg("--force");
+        }
+        c.assert()
+    };
+    run(false)
+        .failure()
+        .stderr(predicate::str::contains("not made by grindkin"));
+    assert!(!out.join("summary.json").exists());
+    run(true).success();
+    assert!(out.join("summary.json").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "my notes"
+    );
+    // now grindkin's folder: a second run replaces its own outputs without --force
+    run(false).success();
 }

@@ -7,18 +7,24 @@
 //!   contacts);
 //! - `charge_profile.csv`: occupancy of the layer next to the shell by angle, the data
 //!   behind the shoulder and toe;
-//! - `case.json`: the validated case with every default filled in.
+//! - `case.json`: the validated case with every default filled in;
+//! - `snapshot.csv`: every ball's centre, radius and speed at the end of the run;
+//! - `torque`, `charge_profile`, `charge` (`.png` + `.svg`): torque against time, the
+//!   near-shell occupancy with shoulder and toe, and a front view of the charge.
 //!
 //! Each file is written to a temporary name in DIR and renamed, so a crash never leaves
-//! a half-written file, and no output may replace the input case file.
+//! a half-written file; no output may replace the input case file, and a folder that
+//! grindkin did not make is only written into with `--force`.
 
+use crate::common::overwrite;
 use anyhow::{bail, Context};
 use clap::Subcommand;
 use grindkin::dem::config::DemCase;
 use grindkin::dem::events::NoEvents;
+use grindkin::dem::report::write_plots;
 use grindkin::dem::run::{run_case, Phase, RunObserver};
+use grindkin::io::atomic::{prepare_report_dir, write_atomic, Overwrite};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// DEM subcommands.
@@ -34,6 +40,9 @@ pub enum DemCommand {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Write into an existing output folder that grindkin did not make.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -43,7 +52,8 @@ pub fn run(cmd: DemCommand) -> anyhow::Result<()> {
             config,
             out,
             threads,
-        } => run_one(&config, &out, threads),
+            force,
+        } => run_one(&config, &out, threads, overwrite(force)),
     }
 }
 
@@ -88,44 +98,37 @@ fn cpu_time_s() -> Option<f64> {
     Some((ut + st) / 100.0)
 }
 
-/// Writes `bytes` to `dir/name` through a temporary file and a rename; refuses to
-/// replace `protect` (the user's input).
-fn write_atomic(dir: &Path, name: &str, bytes: &[u8], protect: &Path) -> anyhow::Result<()> {
-    let target = dir.join(name);
-    if let (Ok(a), Ok(b)) = (target.canonicalize(), protect.canonicalize()) {
-        if a == b {
-            bail!(
-                "refusing to overwrite the input {} with an output",
-                protect.display()
-            );
-        }
-    }
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    {
-        let mut f =
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes)
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        f.sync_all().ok();
-    }
-    std::fs::rename(&tmp, &target)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), target.display()))?;
-    Ok(())
-}
-
 /// The files a run writes.
-const OUTPUTS: [&str; 4] = [
+const OUTPUTS: [&str; 11] = [
     "summary.json",
     "timeseries.csv",
     "charge_profile.csv",
     "case.json",
+    "snapshot.csv",
+    "torque.png",
+    "torque.svg",
+    "charge_profile.png",
+    "charge_profile.svg",
+    "charge.png",
+    "charge.svg",
 ];
 
-fn run_one(config: &Path, out: &Path, threads: Option<usize>) -> anyhow::Result<()> {
+/// Writes one output file of the run through a temporary file and a rename.
+fn write_output(dir: &Path, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+    let path = dir.join(name);
+    write_atomic(&path, bytes, Overwrite::Replace)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn run_one(
+    config: &Path,
+    out: &Path,
+    threads: Option<usize>,
+    overwrite: Overwrite,
+) -> anyhow::Result<()> {
     let text =
         std::fs::read_to_string(config).with_context(|| format!("reading {}", config.display()))?;
     let case = DemCase::from_toml_str(&text).with_context(|| format!("in {}", config.display()))?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     // refuse before spending the run's time if an output would replace the input
     for name in OUTPUTS {
         if let (Ok(a), Ok(b)) = (out.join(name).canonicalize(), config.canonicalize()) {
@@ -137,6 +140,8 @@ fn run_one(config: &Path, out: &Path, threads: Option<usize>) -> anyhow::Result<
             }
         }
     }
+
+    prepare_report_dir(out, overwrite)?;
 
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
@@ -161,26 +166,31 @@ fn run_one(config: &Path, out: &Path, threads: Option<usize>) -> anyhow::Result<
     output.summary.cpu_s = cpu_time_s();
 
     let summary = serde_json::to_string_pretty(&output.summary)?;
-    write_atomic(out, "summary.json", summary.as_bytes(), config)?;
+    write_output(out, "summary.json", summary.as_bytes())?;
 
     let mut w = csv::Writer::from_writer(Vec::new());
     for s in &output.samples {
         w.serialize(s)?;
     }
-    write_atomic(out, "timeseries.csv", &w.into_inner()?, config)?;
+    write_output(out, "timeseries.csv", &w.into_inner()?)?;
 
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(["angle_deg", "occupancy"])?;
     for (a, f) in &output.charge_profile {
         w.write_record([format!("{a}"), format!("{f:.6}")])?;
     }
-    write_atomic(out, "charge_profile.csv", &w.into_inner()?, config)?;
-    write_atomic(
+    write_output(out, "charge_profile.csv", &w.into_inner()?)?;
+    write_output(
         out,
         "case.json",
         serde_json::to_string_pretty(&case)?.as_bytes(),
-        config,
     )?;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for b in &output.snapshot.balls {
+        w.serialize(b)?;
+    }
+    write_output(out, "snapshot.csv", &w.into_inner()?)?;
+    write_plots(&case.geometry, &output, out, Overwrite::Replace)?;
 
     let s = &output.summary;
     let angle = |a: Option<f64>| a.map_or("n/a".to_string(), |v| format!("{v:.1} deg"));
