@@ -193,7 +193,9 @@ impl GrindingModel for StrengthDistribution {
 /// Surface breakage (chipping, abrasion): every class except the pan loses mass at rate
 /// `chip_rate` [1/min] while its particles stay in the class; the chips land directly in
 /// the classes finer than `chip_size_mm`, distributed as a fine-branch power law
-/// `B_chip(x) = (x / chip_size)^gamma_c` (`gamma_c` = [`Chipping::CHIP_GAMMA`]).
+/// `B_chip(x) = (x / chip_size)^gamma_c` (`gamma_c` = [`Chipping::CHIP_GAMMA`]). The chip
+/// size may lie between sieves (the class holding it gets the share of chips above its
+/// lower sieve), so it can be fitted as a continuous parameter.
 /// Together with body breakage this is again linear: the effective rate of class `j` is
 /// `S_j + k_c` and its progeny mix `b_ij S_j + c_ij k_c`.
 #[derive(Debug, Clone)]
@@ -209,7 +211,8 @@ impl Chipping {
     /// Shape exponent of the chip size distribution below the chip size.
     pub const CHIP_GAMMA: f64 = 1.0;
 
-    /// Body breakage `base` plus chipping at rate `chip_rate` into classes below `chip_size_mm`.
+    /// Body breakage `base` plus chipping at rate `chip_rate` into classes below
+    /// `chip_size_mm` (any size > 0: below the finest sieve every chip goes to the pan).
     pub fn new(
         base: &BatchGrinding,
         classes: &SizeClasses,
@@ -221,17 +224,17 @@ impl Chipping {
                 "chipping rate {chip_rate} 1/min must be >= 0"
             )));
         }
-        let first = classes
-            .sieves_mm()
-            .iter()
-            .position(|&s| (s - chip_size_mm).abs() <= 1e-6 * s)
-            .ok_or_else(|| {
-                ModelError::Sizes(format!(
-                    "the chip size {chip_size_mm} mm is not one of the sieves"
-                ))
-            })?
-            + 1;
+        if !(chip_size_mm.is_finite() && chip_size_mm > 0.0) {
+            return Err(ModelError::Sizes(format!(
+                "the chip size {chip_size_mm} mm must be a positive size"
+            )));
+        }
         let n = classes.n_classes();
+        // The coarsest class receiving chips: the first whose lower sieve lies below the
+        // chip size (a chip size on a sieve starts the chips in the class below that sieve).
+        let first = (0..n)
+            .find(|&i| classes.lower_size_mm(i) < chip_size_mm * (1.0 - 1e-9))
+            .unwrap_or(n - 1);
         // Chip distribution over the classes at and below `first` (those passing the chip
         // size): B_chip at the top of class i = (upper_i / chip_size)^gamma.
         let cumulative = |i: usize| {
@@ -289,6 +292,14 @@ impl Chipping {
             chip_rate,
             chip_size_mm,
         })
+    }
+}
+
+impl Chipping {
+    /// The combined linear system of body breakage and chipping (rates `S_j + k_c`,
+    /// progeny `(b_ij S_j + c_ij k_c) / (S_j + k_c)`), for solvers that need D1's form.
+    pub fn grinding(&self) -> &BatchGrinding {
+        &self.combined
     }
 }
 
@@ -396,6 +407,21 @@ mod tests {
         for (a, b) in zero[0].iter().zip(&plain[0]) {
             assert!((a - b).abs() < 1e-13);
         }
-        assert!(Chipping::new(&m, &c, 0.05, 0.16).is_err());
+        // A chip size between sieves interpolates continuously.
+        let at = |x: f64| {
+            Chipping::new(&m, &c, 0.05, x)
+                .unwrap()
+                .predict(&f, &[0.5])
+                .unwrap()
+        };
+        let (a, b) = (at(0.15), at(0.15 * (1.0 + 1e-7)));
+        for (x, y) in a[0].iter().zip(&b[0]) {
+            assert!((x - y).abs() < 1e-7, "{x} vs {y}");
+        }
+        let between = at(0.18);
+        assert!(
+            between[0][pan] < w[0][pan] && (between[0].iter().sum::<f64>() - 1.0).abs() < 1e-12
+        );
+        assert!(Chipping::new(&m, &c, 0.05, 0.0).is_err());
     }
 }
