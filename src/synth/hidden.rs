@@ -169,9 +169,10 @@ pub fn blend_records(
     r: &mut Rng,
     truth: &BlendTruth,
     resolved: bool,
+    noise: &SievingNoise,
 ) -> Result<(Vec<crate::io::sieves::SieveRecord>, String, String), SolveError> {
     let classes = hidden_classes();
-    let noise = SievingNoise::default();
+    let noise = *noise;
     let mut times = vec![0.0];
     times.extend_from_slice(&HIDDEN_TIMES_MIN);
     let (sel_a, br_a) = random_ore(r, false);
@@ -259,7 +260,7 @@ pub fn blend_dataset(
     resolved: bool,
 ) -> Result<SyntheticDataset, SolveError> {
     let mut r = rng(seed);
-    let (records, tests, text) = blend_records(&mut r, truth, resolved)?;
+    let (records, tests, text) = blend_records(&mut r, truth, resolved, &SievingNoise::default())?;
     let dataset_toml = format!(
         "name = \"synthetic-blends-{seed}\"\nsource = \"synthetic\"\ncitation = \"grindkin synth::hidden::blend_dataset, seed {seed}\"\n\n{tests}"
     );
@@ -276,9 +277,21 @@ pub fn blend_dataset(
 
 /// A dataset hiding `effect`, drawn with `seed`.
 pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDataset, SolveError> {
+    hidden_effect_dataset_with_noise(effect, seed, &SievingNoise::default())
+}
+
+/// [`hidden_effect_dataset`] sieved with `noise` instead of the default. Every random
+/// parameter is drawn before any sample is sieved, so the same `effect` and `seed` give
+/// the same truth whatever the noise: with [`SievingNoise::none`] the files hold the
+/// noise-free fractions of the noisy dataset (the noise level of a diagnosis test).
+pub fn hidden_effect_dataset_with_noise(
+    effect: Effect,
+    seed: u64,
+    noise: &SievingNoise,
+) -> Result<SyntheticDataset, SolveError> {
     let classes = hidden_classes();
     let mut r = rng(seed);
-    let noise = SievingNoise::default();
+    let noise = *noise;
     let mut times = vec![0.0];
     times.extend_from_slice(&HIDDEN_TIMES_MIN);
     let name = format!("hidden-{}-{seed}", effect.identifier());
@@ -309,7 +322,8 @@ pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDatas
             theta: uniform(&mut r, 1.5, 3.0),
             beta: uniform(&mut r, -0.8, -0.3),
         };
-        let (records, tests, truth_text) = blend_records(&mut r, &truth_interaction, false)?;
+        let (records, tests, truth_text) =
+            blend_records(&mut r, &truth_interaction, false, &noise)?;
         toml.push_str(&tests);
         truth.push_str(&truth_text);
         return Ok(SyntheticDataset {
