@@ -406,6 +406,7 @@ mod tests {
     use super::*;
     use crate::io::dataset::parse_dataset_spec;
     use crate::io::sieves::{parse_sieves, to_csv};
+    use crate::synth::SievingNoise;
     use std::path::Path;
 
     #[test]
@@ -418,6 +419,33 @@ mod tests {
             assert_eq!(spec.tests.len(), sieves.tests.len());
             assert!(d.truth_toml.contains(effect.identifier()));
             assert_eq!(Effect::from_identifier(effect.identifier()), Some(effect));
+        }
+    }
+
+    #[test]
+    fn the_noise_free_twin_has_the_same_truth() {
+        for effect in [Effect::FinesCushioning, Effect::BlendInteraction] {
+            let noisy = hidden_effect_dataset(effect, 7).unwrap();
+            let clean =
+                hidden_effect_dataset_with_noise(effect, 7, &SievingNoise::none(500.0)).unwrap();
+            assert_eq!(noisy.truth_toml, clean.truth_toml);
+            assert_eq!(noisy.dataset_toml, clean.dataset_toml);
+            assert_eq!(noisy.records.len(), clean.records.len());
+            // Same samples, same sizes; the clean masses are the exact fractions of 500 g.
+            let mut total = std::collections::BTreeMap::new();
+            for (a, b) in noisy.records.iter().zip(&clean.records) {
+                assert_eq!(
+                    (&a.test, a.time_min, a.size_mm),
+                    (&b.test, b.time_min, b.size_mm)
+                );
+                *total
+                    .entry((b.test.clone(), b.time_min.to_bits()))
+                    .or_insert(0.0) += b.retained_g;
+                if b.retained_g > 50.0 {
+                    assert!((a.retained_g / b.retained_g - 1.0).abs() < 0.15);
+                }
+            }
+            assert!(total.values().all(|t: &f64| (t - 500.0).abs() < 1e-9));
         }
     }
 }
