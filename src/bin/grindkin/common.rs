@@ -1,6 +1,6 @@
 //! Helpers shared by the subcommands: argument parsing and output.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use grindkin::io::atomic::Overwrite;
 
 /// Parses a comma-separated list of grinding times in minutes.
@@ -38,4 +38,34 @@ pub fn print_warnings<W: std::fmt::Display>(warnings: &[W]) {
     for w in warnings {
         eprintln!("warning: {w}");
     }
+}
+
+/// Parses `NAME=VALUE` of option `flag` (the error shows `example`).
+pub fn parse_pair(text: &str, flag: &str, example: &str) -> Result<(String, f64)> {
+    let (name, value) = text
+        .split_once('=')
+        .ok_or_else(|| anyhow!("{flag} {text}: expected NAME=VALUE, e.g. {flag} {example}"))?;
+    let v: f64 = value
+        .trim()
+        .parse()
+        .map_err(|_| anyhow!("{flag} {text}: '{value}' is not a number"))?;
+    Ok((name.trim().to_string(), v))
+}
+
+/// Parses `--weight SIZE_MM=WEIGHT` values (`pan` or 0 for the pan) into `(size_mm,
+/// weight)` overrides of [`grindkin::fit::ScreenWeights`].
+pub fn parse_weights(values: &[String]) -> Result<Vec<(f64, f64)>> {
+    let mut more = Vec::new();
+    for w in values {
+        let (size, weight) = parse_pair(w, "--weight", "0.063=0.5")?;
+        let size_mm = if size.eq_ignore_ascii_case("pan") {
+            0.0
+        } else {
+            size.parse::<f64>().map_err(|_| {
+                anyhow!("--weight {w}: '{size}' is not a sieve size in mm (or 'pan')")
+            })?
+        };
+        more.push((size_mm, weight));
+    }
+    Ok(more)
 }

@@ -1,7 +1,7 @@
 //! `grindkin fit`: Austin S_i and B_ij from the sieve analyses of a dataset, by the
 //! one-size-fraction method or a global back-calculation (BallParam_Batch style).
 
-use crate::common::{overwrite, print_warnings};
+use crate::common::{overwrite, parse_pair, parse_weights, print_warnings};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, ValueEnum};
 use grindkin::fit::report::{params_metadata, text_summary, to_json, write_report};
@@ -116,17 +116,6 @@ pub struct FitArgs {
     force: bool,
 }
 
-fn parse_pair(text: &str, flag: &str, example: &str) -> Result<(String, f64)> {
-    let (name, value) = text
-        .split_once('=')
-        .ok_or_else(|| anyhow!("{flag} {text}: expected NAME=VALUE, e.g. {flag} {example}"))?;
-    let v: f64 = value
-        .trim()
-        .parse()
-        .map_err(|_| anyhow!("{flag} {text}: '{value}' is not a number"))?;
-    Ok((name.trim().to_string(), v))
-}
-
 fn options(args: &FitArgs) -> Result<FitOptions> {
     let mut fixed = Vec::new();
     for f in &args.fix {
@@ -172,19 +161,7 @@ fn options(args: &FitArgs) -> Result<FitOptions> {
 }
 
 fn weights(args: &FitArgs, dataset: &Dataset) -> Result<ScreenWeights> {
-    let mut more = Vec::new();
-    for w in &args.weight {
-        let (size, weight) = parse_pair(w, "--weight", "0.063=0.5")?;
-        let size_mm = if size.eq_ignore_ascii_case("pan") {
-            0.0
-        } else {
-            size.parse::<f64>().map_err(|_| {
-                anyhow!("--weight {w}: '{size}' is not a sieve size in mm (or 'pan')")
-            })?
-        };
-        more.push((size_mm, weight));
-    }
-    Ok(ScreenWeights::from_dataset(dataset).with_overrides(&more))
+    Ok(ScreenWeights::from_dataset(dataset).with_overrides(&parse_weights(&args.weight)?))
 }
 
 /// Runs `grindkin fit`.
