@@ -17,12 +17,15 @@
 //!   Moly-Cop-style back-calculation of D5/D6 through D1 and D8, uncertainty).
 //! - [`blend`]: multi-component grinding of ore blends (additive, energy-split and
 //!   excess-efficiency interaction models).
+//! - [`diagnose`]: where model and measurement disagree, which missing physical effect
+//!   of DOMAIN.md §6 explains it, and how much adding it closes the gap.
 //! - [`dem`]: the soft-sphere DEM of the mill charge (geometry, contact, neighbour search,
 //!   integration, measurement).
 #![warn(missing_docs)]
 
 pub mod blend;
 pub mod dem;
+pub mod diagnose;
 pub mod error;
 pub mod fit;
 pub mod io;

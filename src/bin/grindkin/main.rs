@@ -7,6 +7,7 @@ use std::process::ExitCode;
 mod blend;
 mod common;
 mod dem;
+mod diagnose;
 mod fit;
 mod predict;
 mod synth;
@@ -27,6 +28,9 @@ enum Command {
     Predict(predict::PredictArgs),
     /// Ore blends: measured against additive and interaction models, and what-if predictions.
     Blend(blend::BlendArgs),
+    /// Find where the simple model and the data disagree, name the missing physical effect,
+    /// add it and show the gap shrink.
+    Diagnose(diagnose::DiagnoseArgs),
     /// Generate the bundled reconstructed datasets (ore-data/) from their recipes.
     Synth(synth::SynthArgs),
     /// Discrete-element simulation of the mill charge.
@@ -41,6 +45,7 @@ fn main() -> ExitCode {
         Command::Predict(args) => predict::run(args),
         Command::Synth(args) => synth::run(args),
         Command::Blend(args) => blend::run(args),
+        Command::Diagnose(args) => diagnose::run(args),
         Command::Dem(cmd) => dem::run(cmd),
     };
     match result {

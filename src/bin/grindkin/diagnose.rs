@@ -1,0 +1,85 @@
+//! `grindkin diagnose`: where the simple model and the measurements disagree, which
+//! missing physical effect (DOMAIN.md §6) explains it, and how much adding it closes the
+//! gap.
+
+use crate::common::{overwrite, parse_weights, print_warnings};
+use anyhow::{anyhow, bail, Context, Result};
+use clap::Args;
+use grindkin::diagnose::report::{to_json, to_text, write_report};
+use grindkin::diagnose::{diagnose, DiagnoseOptions, Progress};
+use grindkin::fit::ScreenWeights;
+use grindkin::io::atomic::prepare_report_dir;
+use grindkin::io::dataset::Dataset;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::path::PathBuf;
+
+/// Arguments of `grindkin diagnose`.
+#[derive(Args, Debug)]
+pub struct DiagnoseArgs {
+    /// The dataset folder (dataset.toml + sieves.csv).
+    dataset: PathBuf,
+    /// Print the diagnosis as JSON on stdout instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Write a report folder: residual maps before and after (PNG + SVG), residuals.csv,
+    /// diagnosis.json, summary.md.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Sieving noise: relative standard deviation of the mass on a screen [%], e.g. 2.5.
+    /// Estimated from the data (pseudo-residuals along time) if not given.
+    #[arg(long)]
+    noise_pct: Option<f64>,
+    /// Screen weight, SIZE_MM=WEIGHT (as for `grindkin fit`; "pan" for the pan).
+    #[arg(long, value_delimiter = ',')]
+    weight: Vec<String>,
+    /// Most effects added to the baseline (1 or more).
+    #[arg(long, default_value_t = 2)]
+    max_effects: usize,
+    /// Replace the files of a --report folder not made by grindkin.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Runs `grindkin diagnose`.
+pub fn run(args: DiagnoseArgs) -> Result<()> {
+    if args.max_effects == 0 {
+        bail!("--max-effects 0: at least one effect must be allowed (1 or more)");
+    }
+    let dataset = Dataset::load(&args.dataset)?;
+    print_warnings(&dataset.warnings);
+    if let Some(dir) = &args.report {
+        prepare_report_dir(dir, overwrite(args.force))?;
+    }
+    let mut options = DiagnoseOptions {
+        weights: ScreenWeights::from_dataset(&dataset)
+            .with_overrides(&parse_weights(&args.weight)?),
+        noise_pct: args.noise_pct,
+        ..DiagnoseOptions::default()
+    };
+    options.settings.max_effects = args.max_effects;
+    let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("diagnosing {bar:30} {pos}/{len} candidate refits {elapsed}")
+            .map_err(|e| anyhow!("{e}"))?,
+    );
+    let observer = |p: Progress| {
+        bar.set_length(p.total as u64);
+        bar.set_position(p.finished as u64);
+    };
+    let result = diagnose(&dataset, &options, Some(&observer))
+        .with_context(|| format!("diagnosing {}", args.dataset.display()))?;
+    bar.finish_and_clear();
+    if let Some(dir) = &args.report {
+        write_report(&result, dir)
+            .with_context(|| format!("writing the report into {}", dir.display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&to_json(&result))?);
+    } else {
+        print!("{}", to_text(&result));
+        if let Some(dir) = &args.report {
+            println!("report written to {}", dir.join("summary.md").display());
+        }
+    }
+    Ok(())
+}

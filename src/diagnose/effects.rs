@@ -1,0 +1,479 @@
+//! # The candidate effects of DOMAIN.md §6, each a model extension with a signature
+//!
+//! Every effect a simple first-order, normalisable model misses is one type implementing
+//! [`Effect`]: its identifier (DOMAIN.md §6), a plain-language explanation, its
+//! diagnostic [`Signature`] computed from the data and the current model, and how it
+//! extends the model ([`Effect::configure`], [`Effect::parameters`], [`Effect::kinetics`],
+//! see [`crate::diagnose::model`]), and [`Effect::refit`], which fits the extended model.
+//! Adding an effect is adding one such type to [`all_effects`].
+//!
+//! | identifier | extension | extra parameters |
+//! |---|---|---|
+//! | `fines_cushioning` | `S_i(t) = S_i / (1 + c F(t))`, `F` = fraction passing the finest sieve | `c` |
+//! | `strength_distribution` | every class holds a weak share `f` breaking `rho` times faster than the rest (initial mean rate kept) | `f`, `rho` |
+//! | `non_normalizable_breakage` | D6 with `Phi_j = Phi (s_j/s_1)^-delta` | `delta` |
+//! | `coarse_abnormal_breakage` | D5's coarse-size factor `1 / (1 + (x/mu)^Lambda)` | `mu`, `lambda` |
+//! | `chipping` | a surface-breakage rate `k_c` of every class whose chips land below a chip size `x_c` as `(x/x_c)^1` | `k_c`, `x_c` |
+//! | `blend_interaction` | blend components' rates scaled by an energy split and a pairwise excess efficiency ([`crate::blend`]) | `theta`, `beta_km` |
+
+use crate::diagnose::model::{Kinetics, Population};
+use crate::diagnose::select::{extend_blends, extend_ore, Candidate, Settings, Stage};
+use crate::diagnose::signature::{self, Evidence, Signature};
+use crate::diagnose::DiagnoseError;
+use crate::error::ModelError;
+use crate::fit::data::FitData;
+use crate::fit::model::{AustinModel, SelectionForm};
+use crate::fit::params::{Parameter, Transform};
+use crate::pbm::batch::BatchGrinding;
+use crate::pbm::effects::Chipping as ChippingModel;
+use crate::sizes::SizeClasses;
+
+/// Which part of a dataset an effect is tested on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scope {
+    /// The pure tests of one ore (the effect changes that ore's kinetics).
+    Ore,
+    /// The blend tests, with every ore's own model held fixed.
+    Blend,
+}
+
+/// A physical effect the baseline misses, as a model extension (see the module docs).
+pub trait Effect: Send + Sync + std::fmt::Debug {
+    /// The identifier of DOMAIN.md §6, e.g. `fines_cushioning`.
+    fn identifier(&self) -> &'static str;
+
+    /// What the effect is, physically, in one or two plain sentences.
+    fn explanation(&self) -> &'static str;
+
+    /// The model extension, as a formula.
+    fn extension(&self) -> &'static str;
+
+    /// Where it is tested.
+    fn scope(&self) -> Scope {
+        Scope::Ore
+    }
+
+    /// Its diagnostic signature in the data, given the current model's predictions.
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature;
+
+    /// Whether it can still be added to `model` (not already in it).
+    fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
+        let _ = model;
+        !effects.contains(&self.identifier())
+    }
+
+    /// Changes the D5/D6 forms of the base model (step 1 of [`crate::diagnose::model`]).
+    fn configure(&self, _base: &mut AustinModel) {}
+
+    /// The effect's own parameters, beyond the base model's.
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        Vec::new()
+    }
+
+    /// Values of parameters (by name) at which the extended model equals the model it
+    /// extends, or comes as close as the bounds allow: a start from which the refit can
+    /// never end worse than the current model.
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
+
+    /// Its kinetics beyond the D5/D6 forms, if any (steps 2-4).
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        None
+    }
+
+    /// Fits the stage's model extended by this effect; `None` if the effect does not apply
+    /// to this stage (another scope, or already in the model).
+    fn refit<'a>(
+        &'a self,
+        stage: &Stage<'a>,
+        settings: &Settings,
+    ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError>;
+}
+
+/// Every effect of DOMAIN.md §6, in the order of its table.
+pub fn all_effects() -> Vec<&'static dyn Effect> {
+    vec![
+        &FinesCushioning,
+        &StrengthDistribution,
+        &NonNormalizableBreakage,
+        &CoarseAbnormalBreakage,
+        &Chipping,
+        &BlendInteraction,
+    ]
+}
+
+/// The effect with identifier `id`.
+pub fn effect_by_identifier(id: &str) -> Option<&'static dyn Effect> {
+    all_effects().into_iter().find(|e| e.identifier() == id)
+}
+
+/// `fines_cushioning`: accumulating fines absorb impact energy and slow every rate,
+/// `S_i(t) = S_i / (1 + c F(t))` with `F` the fraction passing the finest sieve (the pan).
+/// The finest sieve is the natural fines measure of a sieve series; with the 0.075 mm
+/// sieve of the usual series it is also the fines size of the hidden-effect generator.
+#[derive(Debug, Clone, Copy)]
+pub struct FinesCushioning;
+
+impl Kinetics for FinesCushioning {
+    fn slowdown(
+        &self,
+        values: &[f64],
+        classes: &SizeClasses,
+        weights: &mut [f64],
+    ) -> Result<bool, ModelError> {
+        weights[classes.pan()] += values[0];
+        Ok(true)
+    }
+}
+
+impl Effect for FinesCushioning {
+    fn identifier(&self) -> &'static str {
+        "fines_cushioning"
+    }
+    fn explanation(&self) -> &'static str {
+        "accumulating fines absorb impact energy: every class breaks slower as grinding \
+         proceeds, in step with the fines content of the charge"
+    }
+    fn extension(&self) -> &'static str {
+        "S_i(t) = S_i / (1 + c F(t)), F = fraction passing the finest sieve"
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::slowdown_everywhere(evidence)
+    }
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        vec![Parameter::new(
+            "c",
+            "-",
+            "cushioning strength: all rates are divided by 1 + c F, F the fraction passing \
+             the finest sieve",
+            Transform::LogLogistic {
+                lo: 1e-4,
+                hi: 200.0,
+            },
+            1.0,
+            (0.3, 8.0),
+        )]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("c", 1e-4)]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
+    }
+    fn refit<'a>(
+        &'a self,
+        stage: &Stage<'a>,
+        settings: &Settings,
+    ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError> {
+        extend_ore(self, stage, settings)
+    }
+}
+
+/// `strength_distribution`: every class holds a weak share `f` whose rates are `rho`
+/// times those of the strong rest, scaled so the initial mean rate is the base `S_i`
+/// (`f m_w + (1 - f) m_s = 1`, `m_w = rho m_s`); progeny inherit their parent's strength.
+#[derive(Debug, Clone, Copy)]
+pub struct StrengthDistribution;
+
+impl Kinetics for StrengthDistribution {
+    fn populations(
+        &self,
+        values: &[f64],
+        populations: &mut Vec<Population>,
+    ) -> Result<(), ModelError> {
+        let (f, rho) = (values[0], values[1]);
+        if !(f > 0.0 && f < 1.0 && rho >= 1.0 && rho.is_finite()) {
+            return Err(ModelError::Selection(format!(
+                "weak share f = {f} must be in (0, 1) and the rate ratio rho = {rho} >= 1"
+            )));
+        }
+        let strong = 1.0 / (f * rho + 1.0 - f);
+        let old = std::mem::take(populations);
+        for p in old {
+            populations.push(Population {
+                share: p.share * f,
+                rate_factor: p.rate_factor * strong * rho,
+            });
+            populations.push(Population {
+                share: p.share * (1.0 - f),
+                rate_factor: p.rate_factor * strong,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Effect for StrengthDistribution {
+    fn identifier(&self) -> &'static str {
+        "strength_distribution"
+    }
+    fn explanation(&self) -> &'static str {
+        "each size class holds weak and strong particles: the weak ones break first, so the \
+         survivors break ever slower and the first-order plot bends from the start"
+    }
+    fn extension(&self) -> &'static str {
+        "w = f w(rho m_s S, t) + (1 - f) w(m_s S, t), m_s = 1 / (f rho + 1 - f)"
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::two_slopes(evidence)
+    }
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        vec![
+            Parameter::new(
+                "f",
+                "-",
+                "mass share of weak particles in every class",
+                Transform::Logistic { lo: 0.0, hi: 1.0 },
+                0.4,
+                (0.15, 0.7),
+            ),
+            Parameter::new(
+                "rho",
+                "-",
+                "rate of the weak particles over that of the strong ones",
+                Transform::LogLogistic { lo: 1.0, hi: 200.0 },
+                4.0,
+                (2.0, 15.0),
+            ),
+        ]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("f", 0.3), ("rho", 1.0)]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
+    }
+    fn refit<'a>(
+        &'a self,
+        stage: &Stage<'a>,
+        settings: &Settings,
+    ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError> {
+        extend_ore(self, stage, settings)
+    }
+}
+
+/// `non_normalizable_breakage`: the progeny distribution changes with parent size,
+/// `Phi_j = Phi (s_j/s_1)^-delta` in D6.
+#[derive(Debug, Clone, Copy)]
+pub struct NonNormalizableBreakage;
+
+impl Effect for NonNormalizableBreakage {
+    fn identifier(&self) -> &'static str {
+        "non_normalizable_breakage"
+    }
+    fn explanation(&self) -> &'static str {
+        "the progeny size distribution depends on the parent's size, not only on the size \
+         ratio: finer parents make relatively more fines (delta > 0) or fewer (delta < 0)"
+    }
+    fn extension(&self) -> &'static str {
+        "D6 with Phi_j = Phi (s_j / s_1)^-delta"
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::bii_fan_out(evidence)
+    }
+    fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
+        !model.fit_delta && !effects.contains(&self.identifier())
+    }
+    fn configure(&self, base: &mut AustinModel) {
+        base.fit_delta = true;
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("delta", 0.0)]
+    }
+    fn refit<'a>(
+        &'a self,
+        stage: &Stage<'a>,
+        settings: &Settings,
+    ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError> {
+        extend_ore(self, stage, settings)
+    }
+}
+
+/// `coarse_abnormal_breakage`: particles too big to be nipped by the balls break slower
+/// than the power law says: D5's factor `1 / (1 + (x/mu)^Lambda)`.
+#[derive(Debug, Clone, Copy)]
+pub struct CoarseAbnormalBreakage;
+
+impl Effect for CoarseAbnormalBreakage {
+    fn identifier(&self) -> &'static str {
+        "coarse_abnormal_breakage"
+    }
+    fn explanation(&self) -> &'static str {
+        "coarse particles are too big to be nipped properly by the balls: their rates rise \
+         with size more slowly than the power law, peak and fall"
+    }
+    fn extension(&self) -> &'static str {
+        "D5 with the coarse-size factor 1 / (1 + (x/mu)^Lambda)"
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::rate_bend(evidence)
+    }
+    fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
+        model.selection == SelectionForm::PowerLaw && !effects.contains(&self.identifier())
+    }
+    fn configure(&self, base: &mut AustinModel) {
+        base.selection = SelectionForm::Full;
+    }
+    fn null_values(&self, data: &FitData) -> Vec<(&'static str, f64)> {
+        // The factor (x/mu)^Lambda is below 1e-20 at every class with mu at its upper
+        // bound (10 x the top size) and Lambda = 20.
+        vec![("mu", 10.0 * data.reference.top_mm()), ("lambda", 20.0)]
+    }
+    fn refit<'a>(
+        &'a self,
+        stage: &Stage<'a>,
+        settings: &Settings,
+    ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError> {
+        extend_ore(self, stage, settings)
+    }
+}
+
+/// `chipping`: surface breakage (abrasion, chipping) makes fines while the parent stays
+/// in its class: every class loses mass at `k_c` into the classes below a chip size
+/// `x_c`, distributed as `(x / x_c)^1` ([`crate::pbm::effects::Chipping`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Chipping;
+
+impl Kinetics for Chipping {
+    fn modify_system(
+        &self,
+        values: &[f64],
+        classes: &SizeClasses,
+        system: BatchGrinding,
+    ) -> Result<BatchGrinding, ModelError> {
+        Ok(ChippingModel::new(&system, classes, values[0], values[1])?
+            .grinding()
+            .clone())
+    }
+}
+
+impl Effect for Chipping {
+    fn identifier(&self) -> &'static str {
+        "chipping"
+    }
+    fn explanation(&self) -> &'static str {
+        "surface breakage (chipping, abrasion) makes fines directly while the parent particle \
+         stays in its class, so fines appear earlier than body breakage can make them"
+    }
+    fn extension(&self) -> &'static str {
+        "every class also loses mass at k_c into the classes below x_c, as (x / x_c)^1"
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::fines_contrast(evidence)
+    }
+    fn parameters(&self, data: &FitData) -> Vec<Parameter> {
+        let sieves = data.reference.sieves_mm();
+        let finest = sieves[sieves.len() - 1];
+        vec![
+            Parameter::new(
+                "k_c",
+                "1/min",
+                "chipping (surface-breakage) rate of every class",
+                Transform::LogLogistic { lo: 1e-5, hi: 5.0 },
+                0.02,
+                (0.005, 0.1),
+            ),
+            Parameter::new(
+                "x_c",
+                "mm",
+                "chip size: chips land below it, distributed as (x / x_c)^1",
+                Transform::LogLogistic {
+                    lo: finest / 2.0,
+                    hi: 12.0 * finest,
+                },
+                3.0 * finest,
+                (1.3 * finest, 6.0 * finest),
+            ),
+        ]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("k_c", 1e-5)]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
+    }
+    fn refit<'a>(
+        &'a self,
+        stage: &Stage<'a>,
+        settings: &Settings,
+    ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError> {
+        extend_ore(self, stage, settings)
+    }
+}
+
+/// `blend_interaction`: in a blend the ores do not grind as they do alone. Their rates
+/// are scaled by `kappa(x) e_k`: an energy split `e_k = G_k^-theta / sum_m x_m G_m^-theta`
+/// and a pairwise excess efficiency `kappa = 1 + sum beta_km x_k x_m`
+/// ([`crate::blend::fit::InteractionModel`]; the simpler form without energy split is
+/// fitted too, and the better by AICc is the candidate).
+#[derive(Debug, Clone, Copy)]
+pub struct BlendInteraction;
+
+impl Effect for BlendInteraction {
+    fn identifier(&self) -> &'static str {
+        "blend_interaction"
+    }
+    fn explanation(&self) -> &'static str {
+        "in a blend the ores do not grind as they do alone: the breakage energy is shared \
+         unevenly (the harder ore takes more) and one ore can cushion or help the other"
+    }
+    fn extension(&self) -> &'static str {
+        "component rates x kappa(x) e_k: energy split e_k = G_k^-theta / sum x_m G_m^-theta, \
+         excess efficiency kappa = 1 + sum beta_km x_k x_m"
+    }
+    fn scope(&self) -> Scope {
+        Scope::Blend
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::blend_departure(evidence)
+    }
+    fn refit<'a>(
+        &'a self,
+        stage: &Stage<'a>,
+        settings: &Settings,
+    ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError> {
+        extend_blends(stage, settings)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_identifier_of_domain_section_6_is_an_effect() {
+        let ids: Vec<&str> = all_effects().iter().map(|e| e.identifier()).collect();
+        for id in [
+            "fines_cushioning",
+            "strength_distribution",
+            "non_normalizable_breakage",
+            "coarse_abnormal_breakage",
+            "chipping",
+            "blend_interaction",
+        ] {
+            assert!(ids.contains(&id), "{id}");
+            assert_eq!(effect_by_identifier(id).unwrap().identifier(), id);
+            assert!(crate::synth::hidden::Effect::from_identifier(id).is_some());
+        }
+        assert_eq!(ids.len(), 6);
+    }
+
+    #[test]
+    fn strength_populations_keep_the_initial_mean_rate() {
+        let mut p = vec![Population {
+            share: 1.0,
+            rate_factor: 1.0,
+        }];
+        StrengthDistribution
+            .populations(&[0.3, 5.0], &mut p)
+            .unwrap();
+        let mean: f64 = p.iter().map(|q| q.share * q.rate_factor).sum();
+        assert!((mean - 1.0).abs() < 1e-14);
+        assert!((p[0].rate_factor / p[1].rate_factor - 5.0).abs() < 1e-12);
+        assert!(StrengthDistribution
+            .populations(&[1.2, 5.0], &mut p)
+            .is_err());
+    }
+}

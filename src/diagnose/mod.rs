@@ -1,0 +1,774 @@
+//! # Diagnosis: where model and measurement disagree, and which missing effect explains it
+//!
+//! The workflow behind `grindkin diagnose` (issue 6):
+//!
+//! 1. **Baseline.** The simplest model of the family: first-order kinetics (D1), power-law
+//!    selection (D5 without its coarse-size factor), normalisable breakage (D6, `delta =
+//!    0`), no surface breakage; for blends, additivity (every ore grinds as it does
+//!    alone). Each ore's pure tests are fitted by the back-calculation of `grindkin fit`
+//!    ([`crate::fit::fit_dataset`]).
+//! 2. **Disagreement** ([`disagreement`]): the residual map (test x time x sieve, on
+//!    cumulative % passing), the noise (from the user, or estimated from the data by
+//!    pseudo-residuals along time), a test of the residuals against it, and the worst
+//!    regions in words.
+//! 3. **Candidates** ([`effects`]): every effect of DOMAIN.md §6 as a model extension
+//!    ([`model::EffectModel`]), with its diagnostic [`signature`] and a refit.
+//! 4. **Choice** ([`select`]): an effect is accepted if its F test against the current
+//!    model is significant at 0.1 %, it removes at least 10 % of the sum of squares and
+//!    changes some predicted cumulative passing by at least 1 % passing, and its
+//!    leave-one-time-out error, penalised by AICc, beats the current model's; the best
+//!    accepted one is added and the others are tried on top of it. If nothing passes,
+//!    the answer is `none`: the simple model is adequate at this noise.
+//! 5. **Report** ([`report`]): the named effects with their explanation and fitted
+//!    parameters with uncertainty, the gap before and after (RMSE per test and overall),
+//!    residual maps before and after as PNG/SVG, and JSON.
+//!
+//! Effects are tested per ore on its pure tests; `blend_interaction` on the blend tests,
+//! with every ore's own model held fixed.
+
+pub mod disagreement;
+pub mod effects;
+pub mod model;
+pub mod report;
+pub mod select;
+pub mod signature;
+
+pub use disagreement::{Disagreement, NoiseEstimate, NoiseSource, Region, TestMap};
+pub use effects::{all_effects, effect_by_identifier, Effect, Scope};
+pub use model::{EffectModel, Kinetics, Population};
+pub use select::{Candidate, Comparison, Heldout, ModelFit, Settings, Stage};
+pub use signature::{Evidence, Signature};
+
+use crate::blend::fit::blend_data;
+use crate::diagnose::disagreement::Panel;
+use crate::fit::data::{FitData, FitError, ScreenWeights};
+use crate::fit::lsq::Fitter;
+use crate::fit::model::{AustinModel, SelectionForm};
+use crate::fit::params::Parameter;
+use crate::fit::uncertainty::Flag;
+use crate::fit::workflow::{
+    fit_dataset, FitOptions, FitResult, ParameterEstimate, SelectionChoice,
+};
+use crate::io::dataset::Dataset;
+use rayon::prelude::*;
+use serde::Serialize;
+use thiserror::Error;
+
+/// Why a diagnosis cannot be made.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum DiagnoseError {
+    /// The data cannot be fitted (bad input; the message names the file and test).
+    #[error(transparent)]
+    Data(#[from] FitError),
+    /// A fit failed.
+    #[error("fit: {0}")]
+    Fit(String),
+    /// An option is invalid.
+    #[error("diagnose options: {0}")]
+    Options(String),
+}
+
+/// Options of a diagnosis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiagnoseOptions {
+    /// Screen weights (as for `grindkin fit`).
+    pub weights: ScreenWeights,
+    /// How candidates are fitted and judged.
+    pub settings: Settings,
+    /// The sieving noise as the relative standard deviation of a screen's mass [%]
+    /// (e.g. 2.5); `None` estimates it from the data.
+    pub noise_pct: Option<f64>,
+    /// Spread starts of the baseline fits (as `grindkin fit --starts`).
+    pub baseline_starts: usize,
+}
+
+impl Default for DiagnoseOptions {
+    fn default() -> Self {
+        Self {
+            weights: ScreenWeights::default(),
+            settings: Settings::default(),
+            noise_pct: None,
+            baseline_starts: 4,
+        }
+    }
+}
+
+/// Progress of a diagnosis, for an observer (a progress bar in the binary).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Candidate refits finished so far.
+    pub finished: usize,
+    /// Candidate refits known so far.
+    pub total: usize,
+}
+
+/// One candidate effect as judged at one stage.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CandidateRecord {
+    /// The effect's identifier.
+    pub effect: &'static str,
+    /// Where it was tested: the ore's name, or `blends`.
+    pub group: String,
+    /// Stage: 1 for the first effect, 2 for one on top of it.
+    pub stage: usize,
+    /// The effects already in the model it extends.
+    pub on_top_of: Vec<&'static str>,
+    /// RMSE of cumulative % passing of the refit on all the group's tests [%].
+    pub rmse_pct: f64,
+    /// RMSE of the leave-one-time-out predictions [%] (only for candidates passing the
+    /// significance screen).
+    pub heldout_rmse_pct: Option<f64>,
+    /// AICc of the leave-one-time-out sum of squares (lower is better).
+    pub score: Option<f64>,
+    /// The same for the model it extends.
+    pub current_score: Option<f64>,
+    /// The F test and gain against the model it extends.
+    pub comparison: Comparison,
+    /// Whether it was accepted (significant, out-of-sample better, best of its stage).
+    pub accepted: bool,
+    /// Its signature in the data.
+    pub signature: Signature,
+    /// Why it was or was not accepted.
+    pub verdict: String,
+    /// Convergence of its refit.
+    pub status: String,
+}
+
+/// An accepted effect.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FoundEffect {
+    /// Identifier (DOMAIN.md §6).
+    pub effect: &'static str,
+    /// Where it was found: the ore's name, or `blends`.
+    pub group: String,
+    /// What it is, in plain language.
+    pub explanation: &'static str,
+    /// The model extension.
+    pub extension: &'static str,
+    /// The extension's fitted parameters with standard errors and 95 % intervals
+    /// (cluster-robust).
+    pub parameters: Vec<ParameterEstimate>,
+    /// Every parameter of the final model of the group.
+    pub model_parameters: Vec<ParameterEstimate>,
+    /// Identifiability flags of the final model.
+    pub flags: Vec<Flag>,
+    /// RMSE of the group before and after adding it [%].
+    pub rmse_before_pct: f64,
+    /// After [%].
+    pub rmse_after_pct: f64,
+    /// Its F test.
+    pub comparison: Comparison,
+    /// The stage it was accepted at (1: first effect).
+    pub stage: usize,
+    /// Its signature.
+    pub signature: Signature,
+}
+
+/// The result of a diagnosis.
+#[derive(Debug, Clone)]
+pub struct Diagnosis {
+    /// Dataset name.
+    pub dataset: String,
+    /// Accepted effects, in the order found.
+    pub effects: Vec<FoundEffect>,
+    /// Every candidate at every stage.
+    pub candidates: Vec<CandidateRecord>,
+    /// The noise the residuals are judged against.
+    pub noise: NoiseEstimate,
+    /// The baseline's disagreement with the data.
+    pub before: Disagreement,
+    /// The final model's.
+    pub after: Disagreement,
+    /// RMSE of cumulative % passing of the baseline over all tests [%].
+    pub baseline_rmse_pct: f64,
+    /// The same of the final model [%].
+    pub final_rmse_pct: f64,
+    /// Per test: `(group, test, baseline RMSE, final RMSE)` [%].
+    pub per_test: Vec<(String, String, Option<f64>, Option<f64>)>,
+    /// Description of the baseline and final model of each group.
+    pub models: Vec<(String, String, String)>,
+    /// Notes about choices made.
+    pub notes: Vec<String>,
+}
+
+impl Diagnosis {
+    /// The first effect found, or `none`.
+    pub fn effect(&self) -> &'static str {
+        self.effects.first().map_or("none", |e| e.effect)
+    }
+
+    /// Identifiers of all effects found, in order.
+    pub fn identifiers(&self) -> Vec<&'static str> {
+        self.effects.iter().map(|e| e.effect).collect()
+    }
+}
+
+/// An observer of progress.
+pub type Observer<'a> = &'a (dyn Fn(Progress) + Sync);
+
+struct Counter<'a> {
+    observer: Option<Observer<'a>>,
+    finished: std::sync::atomic::AtomicUsize,
+    total: std::sync::atomic::AtomicUsize,
+}
+
+impl Counter<'_> {
+    fn add(&self, n: usize) {
+        self.total
+            .fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+        self.report();
+    }
+    fn done(&self) {
+        self.finished
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.report();
+    }
+    fn report(&self) {
+        if let Some(o) = self.observer {
+            o(Progress {
+                finished: self.finished.load(std::sync::atomic::Ordering::Relaxed),
+                total: self.total.load(std::sync::atomic::Ordering::Relaxed),
+            });
+        }
+    }
+}
+
+/// The outcome of the stages of one group.
+struct GroupOutcome {
+    /// The current model's predictions at each stage (the evidence of its signatures).
+    stage_predictions: Vec<crate::fit::model::Predictions>,
+    /// First-order plots and BII of the group's mono-sized feeds.
+    one_size: Option<crate::fit::one_size::OneSizeAnalysis>,
+    baseline: Panel,
+    last: Panel,
+    found: Vec<FoundEffect>,
+    records: Vec<CandidateRecord>,
+    baseline_description: String,
+    final_description: String,
+}
+
+/// The baseline fit of one ore: `grindkin fit`'s back-calculation with the power law and
+/// `delta = 0`.
+fn baseline_fit(data: &FitData, options: &DiagnoseOptions) -> Result<FitResult, DiagnoseError> {
+    let fit_options = FitOptions {
+        selection: SelectionChoice::PowerLaw,
+        fit_delta: false,
+        objective: options.settings.objective,
+        fitter: Fitter {
+            spread_starts: options.baseline_starts,
+            lm: options.settings.lm,
+            parallel: options.settings.parallel,
+        },
+        ..FitOptions::default()
+    };
+    Ok(fit_dataset(data, &fit_options, None)?)
+}
+
+/// The baseline Austin model.
+pub fn baseline_model() -> AustinModel {
+    AustinModel {
+        selection: SelectionForm::PowerLaw,
+        ..AustinModel::default()
+    }
+}
+
+/// Parameters of `after` that are new or newly free relative to `before`.
+fn new_parameters(before: &[Parameter], after: &[Parameter]) -> Vec<String> {
+    after
+        .iter()
+        .filter(|p| !p.fixed && !before.iter().any(|q| q.name == p.name && !q.fixed))
+        .map(|p| p.name.clone())
+        .collect()
+}
+
+/// A candidate of one stage with its judgement.
+struct Judged<'a> {
+    effect: &'a dyn Effect,
+    fitted: Result<Box<dyn Candidate<'a> + 'a>, DiagnoseError>,
+    comparison: Option<Comparison>,
+    heldout: Option<Heldout>,
+    score: Option<f64>,
+}
+
+/// Runs the stages of one group (an ore or the blends) from its baseline `current`.
+#[allow(clippy::too_many_arguments)]
+fn run_stages<'a>(
+    group: &str,
+    mut stage: Stage<'a>,
+    mut current: Box<dyn Candidate<'a> + 'a>,
+    one_size: Option<&crate::fit::one_size::OneSizeAnalysis>,
+    effects: &[&'a dyn Effect],
+    options: &DiagnoseOptions,
+    counter: &Counter<'_>,
+) -> Result<GroupOutcome, DiagnoseError> {
+    let settings = &options.settings;
+    let data = stage.data().clone();
+    let mut baseline = current.fit().clone();
+    let mut current_heldout: Option<Heldout> = None;
+    let mut records = Vec::new();
+    let mut found = Vec::new();
+    let mut on_top: Vec<&'static str> = Vec::new();
+    let mut stage_predictions = Vec::new();
+    for level in 1..=settings.max_effects {
+        counter.add(effects.len());
+        let refit = |e: &&'a dyn Effect| {
+            let r = e.refit(&stage, settings);
+            counter.done();
+            r.transpose().map(|fitted| (*e, fitted))
+        };
+        let fitted: Vec<_> = if settings.parallel {
+            effects.par_iter().filter_map(refit).collect()
+        } else {
+            effects.iter().filter_map(refit).collect()
+        };
+        if fitted.is_empty() {
+            break;
+        }
+        // The current model refitted from every candidate's optimum (its own parameters
+        // taken from there): a candidate must not win by having found a better optimum
+        // of the model it extends.
+        let projected: Vec<Vec<(String, f64)>> = fitted
+            .iter()
+            .filter_map(|(_, f)| f.as_ref().ok())
+            .map(|c| {
+                c.fit()
+                    .parameters
+                    .iter()
+                    .zip(&c.fit().values)
+                    .map(|(p, &v)| (p.name.clone(), v))
+                    .collect()
+            })
+            .collect();
+        if let Some(better) = current.improved_from(&projected, settings)? {
+            current = better;
+            current_heldout = None;
+            if level == 1 {
+                baseline = current.fit().clone();
+            }
+            if let Stage::Ore { values, .. } = &mut stage {
+                *values = current.fit().values.clone();
+            }
+        }
+        let mut judged: Vec<Judged<'a>> = fitted
+            .into_iter()
+            .map(|(effect, fitted)| {
+                let comparison = fitted
+                    .as_ref()
+                    .ok()
+                    .map(|c| select::judge(&data, current.fit(), c.fit(), settings));
+                Judged {
+                    effect,
+                    fitted,
+                    comparison,
+                    heldout: None,
+                    score: None,
+                }
+            })
+            .collect();
+        // Cross-validate the candidates that pass the screen, and the current model.
+        for j in judged.iter_mut() {
+            let (Ok(c), Some(cmp)) = (&j.fitted, &j.comparison) else {
+                continue;
+            };
+            if !cmp.significant {
+                continue;
+            }
+            if current_heldout.is_none() {
+                current_heldout = Some(current.heldout(settings)?);
+            }
+            let h = c.heldout(settings)?;
+            j.score = Some(select::score(&h, c.fit().n_residuals, c.fit().n_free));
+            j.heldout = Some(h);
+        }
+        let current_score = current_heldout
+            .as_ref()
+            .map(|h| select::score(h, current.fit().n_residuals, current.fit().n_free));
+        let winner = judged
+            .iter()
+            .enumerate()
+            .filter_map(|(k, j)| j.score.map(|s| (k, s)))
+            .filter(|(_, s)| current_score.is_some_and(|c| *s < c))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(k, _)| k);
+        stage_predictions.push(current.fit().predictions.clone());
+        for (k, j) in judged.iter().enumerate() {
+            let accepted = winner == Some(k);
+            let verdict = verdict(j, accepted, current_score, settings);
+            let (rmse_pct, status) = match &j.fitted {
+                Ok(c) => (c.fit().rmse_pct, c.fit().status.clone()),
+                Err(e) => (f64::NAN, format!("refit failed: {e}")),
+            };
+            records.push(CandidateRecord {
+                effect: j.effect.identifier(),
+                group: group.to_string(),
+                stage: level,
+                on_top_of: on_top.clone(),
+                rmse_pct,
+                heldout_rmse_pct: j.heldout.map(|h| h.rmse_pct),
+                score: j.score,
+                current_score,
+                comparison: j.comparison.unwrap_or(Comparison {
+                    extra_parameters: 0,
+                    f_statistic: 0.0,
+                    p_value: 1.0,
+                    gain: 0.0,
+                    max_change_pct: 0.0,
+                    significant: false,
+                }),
+                accepted,
+                signature: Signature::pending(),
+                verdict,
+                status,
+            });
+        }
+        let Some(w) = winner else { break };
+        let j = judged.swap_remove(w);
+        let cand = j.fitted.expect("the winner was fitted");
+        let (model_parameters, flags) = cand.estimates()?;
+        let names = new_parameters(&current.fit().parameters, &cand.fit().parameters);
+        let comparison = records
+            .iter()
+            .rev()
+            .find(|r| r.accepted)
+            .expect("recorded above")
+            .comparison;
+        found.push(FoundEffect {
+            effect: j.effect.identifier(),
+            group: group.to_string(),
+            explanation: j.effect.explanation(),
+            extension: j.effect.extension(),
+            parameters: model_parameters
+                .iter()
+                .filter(|p| names.contains(&p.name))
+                .cloned()
+                .collect(),
+            model_parameters,
+            flags,
+            rmse_before_pct: current.fit().rmse_pct,
+            rmse_after_pct: cand.fit().rmse_pct,
+            comparison,
+            stage: level,
+            signature: Signature::pending(),
+        });
+        on_top.push(j.effect.identifier());
+        current_heldout = j.heldout;
+        let more = match &mut stage {
+            Stage::Ore { model, values, .. } => {
+                *model = model.with(j.effect);
+                *values = cand.fit().values.clone();
+                true
+            }
+            Stage::Blend { .. } => false,
+        };
+        current = cand;
+        if !more {
+            break;
+        }
+    }
+    Ok(GroupOutcome {
+        stage_predictions,
+        one_size: one_size.cloned(),
+        baseline: Panel {
+            group: group.to_string(),
+            data: data.clone(),
+            predictions: baseline.predictions.clone(),
+            n_free: baseline.n_free,
+        },
+        last: Panel {
+            group: group.to_string(),
+            data,
+            predictions: current.fit().predictions.clone(),
+            n_free: current.fit().n_free,
+        },
+        found,
+        records,
+        baseline_description: baseline.description.clone(),
+        final_description: current.fit().description.clone(),
+    })
+}
+
+/// Why a candidate was or was not accepted, in words.
+fn verdict(
+    j: &Judged<'_>,
+    accepted: bool,
+    current_score: Option<f64>,
+    settings: &Settings,
+) -> String {
+    let (Ok(c), Some(cmp)) = (&j.fitted, &j.comparison) else {
+        return "the refit failed".into();
+    };
+    if accepted {
+        return format!(
+            "accepted: F = {:.1} (p = {:.1e}), removes {:.0} % of the sum of squares, best \
+             out-of-sample score",
+            cmp.f_statistic,
+            cmp.p_value,
+            100.0 * cmp.gain
+        );
+    }
+    if !c.fit().converged {
+        return format!("its refit did not converge ({})", c.fit().status);
+    }
+    if cmp.p_value >= settings.significance {
+        return format!(
+            "not significant: F = {:.2}, p = {:.2e} (level {:.0e})",
+            cmp.f_statistic, cmp.p_value, settings.significance
+        );
+    }
+    if cmp.gain < settings.min_gain {
+        return format!(
+            "significant (p = {:.1e}) but removes only {:.1} % of the sum of squares (at \
+             least {:.0} % needed)",
+            cmp.p_value,
+            100.0 * cmp.gain,
+            100.0 * settings.min_gain
+        );
+    }
+    if cmp.max_change_pct < settings.min_change_pct {
+        return format!(
+            "significant (p = {:.1e}) but changes no prediction by more than {:.2} % passing \
+             (at least {} % needed, the repeatability of a sieve analysis)",
+            cmp.p_value, cmp.max_change_pct, settings.min_change_pct
+        );
+    }
+    match (j.score, current_score) {
+        (Some(s), Some(c)) if s >= c => format!(
+            "significant in sample but no better out of sample (leave-one-time-out AICc {s:.1} \
+             against {c:.1})"
+        ),
+        _ => "significant, but another effect scores better out of sample".into(),
+    }
+}
+
+/// A copy of `baseline` (an Austin fit) with the D5/D6 forms and values of the ore's
+/// final model, so the blend interaction uses them.
+fn austin_result(
+    baseline: &FitResult,
+    model: AustinModel,
+    params: &[ParameterEstimate],
+) -> FitResult {
+    let mut r = baseline.clone();
+    r.model = model;
+    r.parameters = params.to_vec();
+    r
+}
+
+/// Diagnoses `dataset` (see the module docs). `observer` sees the candidate refits.
+pub fn diagnose(
+    dataset: &Dataset,
+    options: &DiagnoseOptions,
+    observer: Option<Observer<'_>>,
+) -> Result<Diagnosis, DiagnoseError> {
+    if let Some(x) = options.noise_pct {
+        if !(x.is_finite() && x > 0.0) {
+            return Err(DiagnoseError::Options(format!(
+                "--noise-pct {x}: the sieving noise must be a positive percentage (e.g. 2.5)"
+            )));
+        }
+    }
+    let counter = Counter {
+        observer,
+        finished: 0.into(),
+        total: 0.into(),
+    };
+    let settings = &options.settings;
+    let mut ores: Vec<String> = dataset
+        .spec
+        .tests
+        .iter()
+        .filter_map(|t| t.pure_ore().map(str::to_string))
+        .collect();
+    ores.sort();
+    ores.dedup();
+    if ores.is_empty() {
+        return Err(FitError::Dataset {
+            file: dataset.dir.display().to_string(),
+            message: "every test is a blend: a diagnosis needs pure tests of each ore".into(),
+        }
+        .into());
+    }
+    let has_blends = dataset.spec.tests.iter().any(|t| t.is_blend());
+    let mut notes = Vec::new();
+
+    // Baselines, and the data of each group.
+    let mut ore_data = Vec::new();
+    for ore in &ores {
+        let data = FitData::from_dataset(dataset, &options.weights, Some(ore))?;
+        let fit = baseline_fit(&data, options)?;
+        ore_data.push((ore.clone(), data, fit));
+    }
+    let ore_effects: Vec<&'static dyn Effect> = all_effects()
+        .into_iter()
+        .filter(|e| e.scope() == Scope::Ore)
+        .collect();
+    let mut outcomes: Vec<GroupOutcome> = Vec::new();
+    for (ore, data, fit) in &ore_data {
+        let model = EffectModel::new(baseline_model(), vec![]);
+        let current = select::current_ore(data, &model, &fit.values(), settings)?;
+        let stage = Stage::Ore {
+            ore: ore.clone(),
+            data,
+            model,
+            values: fit.values(),
+        };
+        outcomes.push(run_stages(
+            ore,
+            stage,
+            current,
+            fit.one_size.as_ref(),
+            &ore_effects,
+            options,
+            &counter,
+        )?);
+    }
+
+    if has_blends {
+        let mut ore_fits = Vec::new();
+        for ((ore, data, fit), outcome) in ore_data.iter().zip(&outcomes) {
+            let result = match outcome.found.last() {
+                None => fit.clone(),
+                Some(f) => {
+                    let kinetic = outcome.found.iter().any(|e| {
+                        effect_by_identifier(e.effect).is_some_and(|x| x.kinetics().is_some())
+                    });
+                    if kinetic {
+                        notes.push(format!(
+                            "ore {ore}: the blend interaction is tested with the ore's D5/D6 \
+                             baseline; its {} is not carried into the blend predictions",
+                            outcome
+                                .found
+                                .iter()
+                                .map(|e| e.effect)
+                                .collect::<Vec<_>>()
+                                .join(" + ")
+                        ));
+                        fit.clone()
+                    } else {
+                        let mut model = baseline_model();
+                        for e in &outcome.found {
+                            if let Some(x) = effect_by_identifier(e.effect) {
+                                x.configure(&mut model);
+                            }
+                        }
+                        austin_result(fit, model, &f.model_parameters)
+                    }
+                }
+            };
+            ore_fits.push((ore.clone(), result, data.reference.clone()));
+        }
+        let blend = blend_data(dataset, &options.weights, &ores)?;
+        let current = select::additive_blends(&blend, &ore_fits, settings)?;
+        let stage = Stage::Blend {
+            blend: &blend,
+            ores: &ore_fits,
+        };
+        let blend_effects: Vec<&'static dyn Effect> = all_effects()
+            .into_iter()
+            .filter(|e| e.scope() == Scope::Blend)
+            .collect();
+        let mut outcome = run_stages(
+            "blends",
+            stage,
+            current,
+            None,
+            &blend_effects,
+            options,
+            &counter,
+        )?;
+        // The baseline of the whole dataset predicts the blends from the ores' baselines;
+        // the blend candidates started from the ores' final models.
+        let baseline_ores: Vec<_> = ore_data
+            .iter()
+            .map(|(ore, data, fit)| (ore.clone(), fit.clone(), data.reference.clone()))
+            .collect();
+        let additive = select::additive_blends(&blend, &baseline_ores, settings)?;
+        outcome.baseline.predictions = additive.fit().predictions.clone();
+        outcome.baseline_description = additive.fit().description.clone();
+        outcomes.push(outcome);
+    }
+
+    let before_panels: Vec<Panel> = outcomes.iter().map(|o| o.baseline.clone()).collect();
+    let after_panels: Vec<Panel> = outcomes.iter().map(|o| o.last.clone()).collect();
+    // The noise: given, or from the pseudo-residuals of the final model (whose misfit,
+    // if any is left, inflates them least).
+    let noise = match options.noise_pct {
+        Some(x) => NoiseEstimate {
+            relative_sd: x / 100.0,
+            source: NoiseSource::User,
+            n_pseudo_residuals: 0,
+        },
+        None => disagreement::estimate_noise(&after_panels, &settings.objective),
+    };
+    if !(noise.relative_sd.is_finite() && noise.relative_sd > 0.0) {
+        return Err(DiagnoseError::Options(
+            "the noise cannot be estimated from these data (fewer than three grinding times \
+             per test, or an exact fit); give it with --noise-pct"
+                .into(),
+        ));
+    }
+    for o in outcomes.iter_mut() {
+        let signature = |effect: &str, stage: usize| {
+            let evidence = Evidence {
+                data: &o.last.data,
+                predictions: &o.stage_predictions[stage - 1],
+                one_size: o.one_size.as_ref(),
+                noise: noise.relative_sd,
+                objective: settings.objective,
+            };
+            effect_by_identifier(effect)
+                .map(|e| e.signature(&evidence))
+                .unwrap_or_else(Signature::pending)
+        };
+        for r in o.records.iter_mut() {
+            r.signature = signature(r.effect, r.stage);
+        }
+        for f in o.found.iter_mut() {
+            f.signature = signature(f.effect, f.stage);
+        }
+    }
+    let before = disagreement::disagreement(&before_panels, &noise, &settings.objective);
+    let after = disagreement::disagreement(&after_panels, &noise, &settings.objective);
+    let (baseline_rmse_pct, per_before) = disagreement::pooled_rmse(&before_panels);
+    let (final_rmse_pct, per_after) = disagreement::pooled_rmse(&after_panels);
+    let per_test = per_before
+        .into_iter()
+        .zip(per_after)
+        .map(|((g, t, b), (_, _, a))| (g, t, b, a))
+        .collect();
+    let mut effects = Vec::new();
+    let mut candidates = Vec::new();
+    let mut models = Vec::new();
+    for o in outcomes {
+        models.push((
+            o.baseline.group.clone(),
+            o.baseline_description.clone(),
+            o.final_description.clone(),
+        ));
+        effects.extend(o.found);
+        candidates.extend(o.records);
+    }
+    if effects.is_empty() {
+        notes.push(format!(
+            "no effect is significant (F test at {} with at least {:.0} % of the sum of squares \
+             removed, a change of at least {} % passing, and a better leave-one-time-out \
+             score): the simple model is adequate at this noise",
+            settings.significance,
+            100.0 * settings.min_gain,
+            settings.min_change_pct
+        ));
+    }
+    Ok(Diagnosis {
+        dataset: dataset.spec.name.clone(),
+        effects,
+        candidates,
+        noise,
+        before,
+        after,
+        baseline_rmse_pct,
+        final_rmse_pct,
+        per_test,
+        models,
+        notes,
+    })
+}
