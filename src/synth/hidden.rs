@@ -25,6 +25,9 @@
 use super::{mono_size_feed, rng, sample_records, Rng, SievingNoise, SyntheticDataset};
 use crate::blend::{Blend, BlendComponent};
 use crate::error::SolveError;
+use crate::fit::data::first_feed_class;
+use crate::io::dataset::Dataset;
+use crate::io::DataError;
 use crate::pbm::effects::{
     Chipping, FinesCushioning, FirstOrder, GrindingModel, StrengthDistribution,
 };
@@ -389,6 +392,71 @@ pub fn hidden_effect_dataset_with_noise(
     })
 }
 
+/// The sieving noise of a dataset on the scale of a diagnosis: the RMSE [% passing] of
+/// cumulative passing between the samples of `noisy` and the same samples of its
+/// noise-free twin `clean` (the same effect and seed sieved with [`SievingNoise::none`],
+/// see [`hidden_effect_dataset_with_noise`]).
+///
+/// It is taken over the points the fit and `grindkin diagnose` measure their RMSE on
+/// ([`crate::fit::passing_rmse_pct`]): every ground product (time > 0) of every test, at
+/// every sieve from the coarsest class holding feed material
+/// ([`crate::fit::data::first_feed_class`]) down to the finest sieve. A model that has
+/// found the truth fits the noisy data with about this RMSE (a little less, by the
+/// parameters it spends on the noise), so it is the yardstick of a diagnosis's final RMSE.
+/// Only whole-sample analyses are compared (not component-resolved ones).
+///
+/// Errors if the two datasets do not hold the same tests, times and sieves.
+pub fn noise_rmse_pct(noisy: &Dataset, clean: &Dataset) -> Result<f64, DataError> {
+    let file = noisy.sieves.file.as_path();
+    let mut sum_sq = 0.0;
+    let mut n = 0usize;
+    for a in &noisy.sieves.tests {
+        let b = clean.sieves.test(&a.id).ok_or_else(|| {
+            DataError::new(file, "the noise-free twin has no such test").in_test(&a.id)
+        })?;
+        if a.samples.len() != b.samples.len() {
+            return Err(DataError::new(
+                file,
+                format!(
+                    "{} samples here, {} in the noise-free twin",
+                    a.samples.len(),
+                    b.samples.len()
+                ),
+            )
+            .in_test(&a.id));
+        }
+        let first = first_feed_class(&a.feed().fractions());
+        for (sa, sb) in a.samples.iter().zip(&b.samples).skip(1) {
+            if sa.time_min != sb.time_min || sa.sieves_mm != sb.sieves_mm {
+                return Err(DataError::new(
+                    file,
+                    format!(
+                        "the sample at {} min differs in time or sieves from the noise-free twin",
+                        sa.time_min
+                    ),
+                )
+                .in_test(&a.id)
+                .at_line(sa.first_line));
+            }
+            let (fa, fb) = (sa.fractions(), sb.fractions());
+            // Cumulative passing of the sieve under class s: the sum of the finer classes.
+            let (mut pa, mut pb) = (0.0, 0.0);
+            for s in (0..fa.len() - 1).rev() {
+                pa += fa[s + 1];
+                pb += fb[s + 1];
+                if s >= first {
+                    sum_sq += (100.0 * (pa - pb)).powi(2);
+                    n += 1;
+                }
+            }
+        }
+    }
+    if n == 0 {
+        return Err(DataError::new(file, "no ground product to compare"));
+    }
+    Ok((sum_sq / n as f64).sqrt())
+}
+
 fn readme(effect: Effect, seed: u64) -> String {
     format!(
         "# Synthetic dataset hiding `{}` (seed {seed})\n\n\
@@ -420,6 +488,36 @@ mod tests {
             assert!(d.truth_toml.contains(effect.identifier()));
             assert_eq!(Effect::from_identifier(effect.identifier()), Some(effect));
         }
+    }
+
+    #[test]
+    fn the_noise_rmse_is_zero_for_the_twin_itself_and_near_the_sieving_cv_otherwise() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (noisy_dir, clean_dir) = (tmp.path().join("noisy"), tmp.path().join("clean"));
+        hidden_effect_dataset(Effect::None, 5)
+            .unwrap()
+            .write(&noisy_dir, crate::io::atomic::Overwrite::Refuse)
+            .unwrap();
+        hidden_effect_dataset_with_noise(Effect::None, 5, &SievingNoise::none(500.0))
+            .unwrap()
+            .write(&clean_dir, crate::io::atomic::Overwrite::Refuse)
+            .unwrap();
+        let noisy = Dataset::load(&noisy_dir).unwrap();
+        let clean = Dataset::load(&clean_dir).unwrap();
+        assert_eq!(noise_rmse_pct(&clean, &clean).unwrap(), 0.0);
+        // 2.5 % of the mass on a screen, a few screens holding most of it, losses: a few
+        // tenths of a percent passing.
+        let r = noise_rmse_pct(&noisy, &clean).unwrap();
+        assert!((0.1..1.0).contains(&r), "{r}");
+        // A dataset that is not the twin is refused.
+        let other_dir = tmp.path().join("other");
+        hidden_effect_dataset(Effect::BlendInteraction, 5)
+            .unwrap()
+            .write(&other_dir, crate::io::atomic::Overwrite::Refuse)
+            .unwrap();
+        let other = Dataset::load(&other_dir).unwrap();
+        let e = noise_rmse_pct(&noisy, &other).unwrap_err().to_string();
+        assert!(e.contains("no such test"), "{e}");
     }
 
     #[test]
