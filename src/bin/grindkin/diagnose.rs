@@ -27,7 +27,7 @@ pub struct DiagnoseArgs {
     report: Option<PathBuf>,
     /// Sieving noise: relative standard deviation of the mass on a screen [%], e.g. 2.5.
     /// Estimated from the data (pseudo-residuals along time) if not given.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     noise_pct: Option<f64>,
     /// Screen weight, SIZE_MM=WEIGHT (as for `grindkin fit`; "pan" for the pan).
     #[arg(long, value_delimiter = ',')]
@@ -44,6 +44,12 @@ pub struct DiagnoseArgs {
 pub fn run(args: DiagnoseArgs) -> Result<()> {
     if args.max_effects == 0 {
         bail!("--max-effects 0: at least one effect must be allowed (1 or more)");
+    }
+    // Checked before anything is read or a report folder is made.
+    if let Some(x) = args.noise_pct {
+        if !(x.is_finite() && x > 0.0) {
+            bail!("--noise-pct {x}: the sieving noise must be a positive percentage (e.g. 2.5)");
+        }
     }
     let dataset = Dataset::load(&args.dataset)?;
     print_warnings(&dataset.warnings);
