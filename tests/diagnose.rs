@@ -1,0 +1,556 @@
+//! `grindkin diagnose` (issue 6), end to end.
+//!
+//! - `detection`: the acceptance test. For each of the six effects of DOMAIN.md §6, 20
+//!   datasets hiding it (random parameters, seeds 1-20, 2.5 % sieving noise and sample
+//!   losses), and 20 clean controls: the workflow must name the hidden effect (and nothing
+//!   else) in at least 18 of 20 cases, `none` in at least 18 of 20 controls with never a
+//!   second effect, and its final RMSE of cumulative passing must lie within 1.5x of the
+//!   noise level (the RMSE of the noisy data against their own noise-free twin).
+//! - `cli`: the `--json` shape, the `--report` folder, and that a folder the user made is
+//!   not written into without `--force`.
+//! - `bad_input`: a missing dataset, too few times, a bad `--noise-pct` or
+//!   `--max-effects`: each a clear error.
+//!
+//! One test binary (one link step) with inline modules.
+
+use grindkin::io::atomic::Overwrite;
+use grindkin::synth::hidden::{hidden_effect_dataset, Effect};
+use std::path::{Path, PathBuf};
+
+/// Writes the dataset hiding `effect` drawn with `seed` into `dir/name`; returns its path.
+fn write_hidden(dir: &Path, name: &str, effect: Effect, seed: u64) -> PathBuf {
+    let path = dir.join(name);
+    hidden_effect_dataset(effect, seed)
+        .unwrap()
+        .write(&path, Overwrite::Refuse)
+        .unwrap();
+    path
+}
+
+mod detection {
+    use super::*;
+    use grindkin::diagnose::{diagnose, DiagnoseOptions};
+    use grindkin::io::dataset::Dataset;
+    use grindkin::synth::hidden::{hidden_effect_dataset_with_noise, noise_rmse_pct};
+    use grindkin::synth::SievingNoise;
+    use rayon::prelude::*;
+    use std::fmt::Write as _;
+
+    /// Random cases per effect (the issue's 20) and the number that must be right (90 %).
+    const CASES: u64 = 20;
+    const REQUIRED: usize = 18;
+    /// Largest final RMSE allowed, as a multiple of the noise level.
+    const MAX_RATIO: f64 = 1.5;
+
+    /// What one diagnosis found.
+    struct Outcome {
+        effect: Effect,
+        seed: u64,
+        found: Vec<&'static str>,
+        baseline_rmse_pct: f64,
+        final_rmse_pct: f64,
+        noise_rmse_pct: f64,
+        seconds: f64,
+    }
+
+    impl Outcome {
+        fn ratio(&self) -> f64 {
+            self.final_rmse_pct / self.noise_rmse_pct
+        }
+    }
+
+    fn run_case(root: &Path, effect: Effect, seed: u64) -> Outcome {
+        let noisy_dir = write_hidden(
+            root,
+            &format!("{}-{seed}", effect.identifier()),
+            effect,
+            seed,
+        );
+        let clean_dir = root.join(format!("{}-{seed}-clean", effect.identifier()));
+        hidden_effect_dataset_with_noise(effect, seed, &SievingNoise::none(500.0))
+            .unwrap()
+            .write(&clean_dir, Overwrite::Refuse)
+            .unwrap();
+        let noisy = Dataset::load(&noisy_dir).unwrap();
+        let clean = Dataset::load(&clean_dir).unwrap();
+        let noise = noise_rmse_pct(&noisy, &clean).unwrap();
+        // The cases run in parallel; each diagnosis on one thread.
+        let mut options = DiagnoseOptions::default();
+        options.settings.parallel = false;
+        let start = std::time::Instant::now();
+        let d = diagnose(&noisy, &options, None)
+            .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", effect.identifier()));
+        Outcome {
+            effect,
+            seed,
+            found: d.identifiers(),
+            baseline_rmse_pct: d.baseline_rmse_pct,
+            final_rmse_pct: d.final_rmse_pct,
+            noise_rmse_pct: noise,
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    }
+
+    #[test]
+    fn each_hidden_effect_is_named_none_on_clean_controls_and_the_gap_closes_to_the_noise() {
+        let tmp = tempfile::tempdir().unwrap();
+        let cases: Vec<(Effect, u64)> = Effect::ALL
+            .iter()
+            .flat_map(|&e| (1..=CASES).map(move |s| (e, s)))
+            .collect();
+        let outcomes: Vec<Outcome> = cases
+            .par_iter()
+            .map(|&(e, s)| run_case(tmp.path(), e, s))
+            .collect();
+
+        // The table (shown with --nocapture, and in every failure message).
+        let mut table = String::from(
+            "effect                     named  only  none-found  ratio mean/max  baseline/noise mean  s/case\n",
+        );
+        let mut failures = Vec::new();
+        for effect in Effect::ALL {
+            let of: Vec<&Outcome> = outcomes.iter().filter(|o| o.effect == effect).collect();
+            let id = effect.identifier();
+            let named = of.iter().filter(|o| o.found.contains(&id)).count();
+            let only = of
+                .iter()
+                .filter(|o| match effect {
+                    Effect::None => o.found.is_empty(),
+                    _ => o.found == [id],
+                })
+                .count();
+            let none_found = of.iter().filter(|o| o.found.is_empty()).count();
+            let ratios: Vec<f64> = of.iter().map(|o| o.ratio()).collect();
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+            let baseline: Vec<f64> = of
+                .iter()
+                .map(|o| o.baseline_rmse_pct / o.noise_rmse_pct)
+                .collect();
+            let seconds: Vec<f64> = of.iter().map(|o| o.seconds).collect();
+            let _ = writeln!(
+                table,
+                "{id:<26} {:>2}/{CASES} {:>2}/{CASES}  {:>2}/{CASES}       {:.3}/{:.3}     {:>6.2}               {:.2}",
+                if effect == Effect::None { none_found } else { named },
+                only,
+                none_found,
+                mean(&ratios),
+                ratios.iter().cloned().fold(0.0, f64::max),
+                mean(&baseline),
+                mean(&seconds),
+            );
+            if effect == Effect::None {
+                if none_found < REQUIRED {
+                    failures.push(format!("none found in {none_found}/{CASES} clean controls"));
+                }
+                // A false first effect may happen (at most 2 in 20); a false second one
+                // on top of it never.
+                for o in of.iter().filter(|o| o.found.len() > 1) {
+                    failures.push(format!(
+                        "clean control seed {}: a false second effect, {:?}",
+                        o.seed, o.found
+                    ));
+                }
+            } else {
+                if named < REQUIRED {
+                    failures.push(format!("{id} named in {named}/{CASES} cases"));
+                }
+                // Named, and no false second effect on top of it.
+                if only < REQUIRED {
+                    failures.push(format!("{id} named alone in only {only}/{CASES} cases"));
+                }
+            }
+            for o in &of {
+                if o.ratio().is_nan() || o.ratio() > MAX_RATIO {
+                    failures.push(format!(
+                        "{id} seed {}: final RMSE {:.3} % is {:.2}x the noise level {:.3} % \
+                         (found {:?})",
+                        o.seed,
+                        o.final_rmse_pct,
+                        o.ratio(),
+                        o.noise_rmse_pct,
+                        o.found
+                    ));
+                }
+                // The final model is the baseline or improves on it.
+                if o.final_rmse_pct > o.baseline_rmse_pct * (1.0 + 1e-9) {
+                    failures.push(format!(
+                        "{id} seed {}: final RMSE {:.3} % above the baseline's {:.3} %",
+                        o.seed, o.final_rmse_pct, o.baseline_rmse_pct
+                    ));
+                }
+            }
+        }
+        println!("{table}");
+        assert!(failures.is_empty(), "{}\n{table}", failures.join("\n"));
+        // The effects are real: a hidden effect leaves the baseline well above the noise,
+        // so the detections above are not of an effect that is not there to see.
+        for effect in Effect::ALL.into_iter().filter(|&e| e != Effect::None) {
+            let above = outcomes
+                .iter()
+                .filter(|o| o.effect == effect && o.baseline_rmse_pct > 1.2 * o.noise_rmse_pct)
+                .count();
+            assert!(
+                above >= REQUIRED,
+                "{}: the baseline is within 1.2x the noise in {} of {CASES} cases\n{table}",
+                effect.identifier(),
+                CASES as usize - above
+            );
+        }
+    }
+}
+
+mod cli {
+    use super::*;
+    use assert_cmd::Command;
+    use predicates::str::contains;
+    use serde_json::Value;
+
+    fn grindkin() -> Command {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_grindkin"));
+        c.current_dir(env!("CARGO_MANIFEST_DIR"));
+        c
+    }
+
+    fn json_of(dataset: &Path) -> Value {
+        let out = grindkin()
+            .args(["diagnose", dataset.to_str().unwrap(), "--json"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    }
+
+    const IDENTIFIERS: [&str; 6] = [
+        "fines_cushioning",
+        "strength_distribution",
+        "non_normalizable_breakage",
+        "coarse_abnormal_breakage",
+        "chipping",
+        "blend_interaction",
+    ];
+
+    /// The keys of issue 6, with their types, common to every diagnosis.
+    fn check_shape(v: &Value) {
+        assert!(v["effect"].is_string(), "effect: {}", v["effect"]);
+        assert!(v["effects"].is_array());
+        let baseline = v["baseline_rmse_pct"].as_f64().expect("baseline_rmse_pct");
+        let last = v["final_rmse_pct"].as_f64().expect("final_rmse_pct");
+        assert!(baseline > 0.0 && last > 0.0 && last <= baseline + 1e-12);
+        let candidates = v["candidates"].as_array().expect("candidates");
+        assert!(!candidates.is_empty());
+        for c in candidates {
+            let id = c["effect"].as_str().expect("candidate effect");
+            assert!(IDENTIFIERS.contains(&id), "{id}");
+            assert!(c["rmse_pct"].as_f64().unwrap() > 0.0, "{c}");
+            // Held-out error and score exist exactly for candidates passing the screen.
+            assert!(c["heldout_rmse_pct"].is_f64() || c["heldout_rmse_pct"].is_null());
+            assert_eq!(c["score"].is_f64(), c["heldout_rmse_pct"].is_f64(), "{c}");
+            assert!(c["accepted"].is_boolean());
+            if c["accepted"] == true {
+                assert!(
+                    c["score"].is_f64(),
+                    "an accepted candidate was cross-validated"
+                );
+            }
+        }
+        for r in v["disagreement"].as_array().expect("disagreement") {
+            assert!(r["text"].as_str().is_some_and(|t| !t.is_empty()), "{r}");
+            assert!(r["worst_residual_pct"].is_f64());
+        }
+    }
+
+    #[test]
+    fn json_has_the_documented_shape_and_names_the_hidden_effect() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_hidden(tmp.path(), "chip", Effect::Chipping, 3);
+        let v = json_of(&dir);
+        check_shape(&v);
+        assert_eq!(v["effect"], "chipping");
+        let effects = v["effects"].as_array().unwrap();
+        assert_eq!(effects.len(), 1, "{}", v["effects"]);
+        assert_eq!(effects[0]["effect"], "chipping");
+        // The chipping rate and chip size, each with an uncertainty.
+        let params = effects[0]["parameters"].as_array().unwrap();
+        assert!(!params.is_empty());
+        for p in params {
+            assert!(p["name"].is_string() && p["unit"].is_string(), "{p}");
+            assert!(p["value"].is_f64(), "{p}");
+            assert!(p["stderr"].as_f64().unwrap() > 0.0, "{p}");
+        }
+        let accepted: Vec<&Value> = v["candidates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|c| c["accepted"] == true)
+            .collect();
+        assert_eq!(accepted.len(), 1);
+        assert_eq!(accepted[0]["effect"], "chipping");
+        // Every ore effect was tried on the baseline.
+        for id in &IDENTIFIERS[..5] {
+            assert!(
+                v["candidates"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|c| c["effect"] == *id && c["stage"] == 1),
+                "{id} not tried"
+            );
+        }
+        assert!(v["final_rmse_pct"].as_f64() < v["baseline_rmse_pct"].as_f64());
+        assert!(!v["disagreement"].as_array().unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_clean_control_is_none_through_the_binary() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_hidden(tmp.path(), "clean", Effect::None, 2);
+        let v = json_of(&dir);
+        check_shape(&v);
+        assert_eq!(v["effect"], "none");
+        assert_eq!(v["effects"], serde_json::json!([]));
+        assert!(v["candidates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c["accepted"] == false));
+        assert_eq!(v["final_rmse_pct"], v["baseline_rmse_pct"]);
+        let out = grindkin()
+            .args(["diagnose", dir.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        let text = String::from_utf8(out.stdout).unwrap();
+        assert!(text.contains("effect: none"), "{text}");
+    }
+
+    #[test]
+    fn report_holds_residual_maps_before_and_after_and_a_summary() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_hidden(tmp.path(), "fines", Effect::FinesCushioning, 4);
+        let report = tmp.path().join("report");
+        grindkin()
+            .args([
+                "diagnose",
+                dir.to_str().unwrap(),
+                "--report",
+                report.to_str().unwrap(),
+            ])
+            .assert()
+            .success()
+            .stdout(contains("effect found: fines_cushioning"))
+            .stdout(contains("summary.md"));
+        let summary = std::fs::read_to_string(report.join("summary.md")).unwrap();
+        for test in ["F1", "F2", "F3", "F4"] {
+            for when in ["before", "after"] {
+                for ext in ["png", "svg"] {
+                    let f = format!("residuals_{when}_ore_{test}.{ext}");
+                    let path = report.join(&f);
+                    assert!(path.is_file(), "{f} missing");
+                    assert!(
+                        std::fs::metadata(&path).unwrap().len() > 1000,
+                        "{f} is empty"
+                    );
+                    assert!(
+                        summary.contains(&format!("({f})")),
+                        "summary does not link {f}"
+                    );
+                }
+            }
+        }
+        assert!(summary.contains("fines_cushioning"));
+        let json: Value =
+            serde_json::from_slice(&std::fs::read(report.join("diagnosis.json")).unwrap()).unwrap();
+        assert_eq!(json["effect"], "fines_cushioning");
+        let csv = std::fs::read_to_string(report.join("residuals.csv")).unwrap();
+        assert!(csv.starts_with("group,test,time_min,sieve_mm,baseline_residual_pct"));
+        assert!(csv.lines().count() > 100);
+        // The folder is grindkin's now: a second run refreshes it without --force.
+        grindkin()
+            .args([
+                "diagnose",
+                dir.to_str().unwrap(),
+                "--report",
+                report.to_str().unwrap(),
+                "--max-effects",
+                "1",
+            ])
+            .assert()
+            .success();
+    }
+
+    #[test]
+    fn a_folder_the_user_made_is_not_written_into_without_force() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_hidden(tmp.path(), "clean", Effect::None, 1);
+        let mine = tmp.path().join("mine");
+        std::fs::create_dir(&mine).unwrap();
+        std::fs::write(mine.join("summary.md"), "my notes").unwrap();
+        std::fs::write(mine.join("other.txt"), "keep").unwrap();
+        grindkin()
+            .args([
+                "diagnose",
+                dir.to_str().unwrap(),
+                "--report",
+                mine.to_str().unwrap(),
+            ])
+            .assert()
+            .code(2)
+            .stderr(contains("not made by grindkin"))
+            .stderr(contains("--force"));
+        assert_eq!(
+            std::fs::read_to_string(mine.join("summary.md")).unwrap(),
+            "my notes"
+        );
+        assert_eq!(
+            std::fs::read_dir(&mine).unwrap().count(),
+            2,
+            "nothing was added"
+        );
+        // With --force the report is written; the user's other file stays.
+        grindkin()
+            .args([
+                "diagnose",
+                dir.to_str().unwrap(),
+                "--report",
+                mine.to_str().unwrap(),
+                "--force",
+            ])
+            .assert()
+            .success();
+        let summary = std::fs::read_to_string(mine.join("summary.md")).unwrap();
+        assert!(summary.starts_with("# Diagnosis of"), "{summary}");
+        assert_eq!(
+            std::fs::read_to_string(mine.join("other.txt")).unwrap(),
+            "keep"
+        );
+    }
+}
+
+mod bad_input {
+    use super::*;
+    use assert_cmd::Command;
+    use predicates::str::contains;
+
+    fn grindkin() -> Command {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_grindkin"));
+        c.current_dir(env!("CARGO_MANIFEST_DIR"));
+        c
+    }
+
+    /// Runs `grindkin diagnose args`, expects the error exit and returns stderr.
+    fn error_of(args: &[&str]) -> String {
+        let out = grindkin().arg("diagnose").args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{:?} should fail", args);
+        assert!(out.stdout.is_empty(), "no result printed on an error");
+        String::from_utf8(out.stderr).unwrap()
+    }
+
+    #[test]
+    fn a_missing_dataset_folder_is_named() {
+        let tmp = tempfile::tempdir().unwrap();
+        let missing = tmp.path().join("no-such-data");
+        let e = error_of(&[missing.to_str().unwrap()]);
+        assert!(
+            e.contains("no-such-data") && e.contains("is not a dataset folder"),
+            "{e}"
+        );
+    }
+
+    /// Keeps the rows of `dir`'s sieves.csv for which `keep(test, time)` holds.
+    fn keep_rows(dir: &Path, keep: impl Fn(&str, &str) -> bool) {
+        let csv = dir.join("sieves.csv");
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let kept: String = text
+            .lines()
+            .filter(|l| {
+                let mut cells = l.split(',');
+                let (test, time) = (cells.next().unwrap_or(""), cells.next().unwrap_or(""));
+                test == "test" || keep(test, time)
+            })
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert!(
+            kept.lines().count() < text.lines().count(),
+            "nothing removed"
+        );
+        std::fs::write(&csv, kept).unwrap();
+    }
+
+    #[test]
+    fn a_dataset_with_too_few_times_is_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        // The feed and the first two grinds (0.5 and 1 min) of every test.
+        let dir = write_hidden(tmp.path(), "short", Effect::None, 1);
+        keep_rows(&dir, |_, time| ["0", "0.5", "1"].contains(&time));
+        let e = error_of(&[dir.to_str().unwrap()]);
+        assert!(
+            e.contains("short")
+                && e.contains("too few times")
+                && e.contains("at least 4")
+                && e.contains("[0.5, 1.0]"),
+            "{e}"
+        );
+        // One test with nothing but its feed: the test is named.
+        let dir = write_hidden(tmp.path(), "feed-only", Effect::None, 1);
+        keep_rows(&dir, |test, time| test != "F2" || time == "0");
+        let e = error_of(&[dir.to_str().unwrap()]);
+        assert!(e.contains("'F2'") && e.contains("too few times"), "{e}");
+    }
+
+    #[test]
+    fn the_noise_must_be_a_positive_percentage() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_hidden(tmp.path(), "d", Effect::None, 1);
+        let report = tmp.path().join("report");
+        for bad in ["-1", "NaN", "0", "inf"] {
+            let e = error_of(&[
+                dir.to_str().unwrap(),
+                "--noise-pct",
+                bad,
+                "--report",
+                report.to_str().unwrap(),
+            ]);
+            assert!(
+                e.contains(&format!("--noise-pct {}", bad.parse::<f64>().unwrap()))
+                    && e.contains("must be a positive percentage"),
+                "{bad}: {e}"
+            );
+        }
+        assert!(
+            !report.exists(),
+            "no report folder is made for a bad option"
+        );
+        let e = error_of(&[dir.to_str().unwrap(), "--noise-pct", "two"]);
+        assert!(e.contains("--noise-pct") && e.contains("two"), "{e}");
+    }
+
+    #[test]
+    fn at_least_one_effect_must_be_allowed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_hidden(tmp.path(), "d", Effect::None, 1);
+        let e = error_of(&[dir.to_str().unwrap(), "--max-effects", "0"]);
+        assert!(
+            e.contains("--max-effects 0") && e.contains("at least one effect"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_given_noise_is_used_and_reported() {
+        // Not an error: the valid counterpart of the checks above, so they cannot pass
+        // by refusing every --noise-pct.
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = write_hidden(tmp.path(), "d", Effect::None, 1);
+        grindkin()
+            .args(["diagnose", dir.to_str().unwrap(), "--noise-pct", "2.5"])
+            .assert()
+            .success()
+            .stdout(contains(
+                "2.50 % relative error per screen (given with --noise-pct)",
+            ));
+    }
+}
