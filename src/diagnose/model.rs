@@ -267,7 +267,14 @@ impl ForwardModel for EffectModel<'_> {
 
     fn identifiability(&self, values: &[f64], data: &FitData) -> Vec<Flag> {
         let n_base = self.base.parameters(data).len();
-        self.base.identifiability(&values[..n_base], data)
+        let mut flags = self.base.identifiability(&values[..n_base], data);
+        // An effect that keeps the base parameters physical is a better explanation than
+        // one that needs them bent far outside the range of ores: say so.
+        flags.extend(crate::fit::workflow::atypical_flags(
+            &self.base,
+            &values[..n_base],
+        ));
+        flags
     }
 }
 

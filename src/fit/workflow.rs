@@ -412,7 +412,7 @@ fn fit_one_size(data: &FitData, options: &FitOptions) -> Result<FitResult, FitEr
     }
     flags.extend(analysis.flags.iter().cloned());
     flags.extend(model.identifiability(&values, data));
-    flags.extend(atypical(&model, &values));
+    flags.extend(atypical_flags(&model, &values));
 
     let parameters = estimates(&layout, &values, &[(&sel_unc, 0), (&brk_unc, ns)]);
     let (correlation_names, correlation) = merged_correlation(
@@ -522,8 +522,13 @@ fn merged_correlation(
     (names, matrix)
 }
 
-/// Values outside the ranges typical of ores (DOMAIN.md §3).
-fn atypical(model: &AustinModel, values: &[f64]) -> Vec<Flag> {
+/// Flags for fitted D5/D6 values outside the ranges typical of ores (DOMAIN.md §3:
+/// `alpha` 0.5-1.5, `Phi` 0.4-0.9, `gamma` 0.5-1.5, `beta` 2.5-6). `values` are the
+/// natural values of `model`'s parameters, in its order. A value far outside its range
+/// usually means the functional form is being bent to follow something it does not
+/// describe (for example a drop of the rates between neighbouring classes steeper than
+/// any D5 curve), so the parameter has lost its physical meaning.
+pub fn atypical_flags(model: &AustinModel, values: &[f64]) -> Vec<Flag> {
     let ns = model.n_selection();
     let ranges = [
         ("alpha", values[1], 0.5, 1.5),
@@ -735,7 +740,7 @@ fn backcalc_with(
         .map_err(FitError::StartFailed)?;
     let mut flags = unc.flags.clone();
     flags.extend(model.identifiability(&best.values, data));
-    flags.extend(atypical(&model, &best.values));
+    flags.extend(atypical_flags(&model, &best.values));
     flags.extend(multiple_minima(&outcome, &best, &layout, &unc));
     if !best.status.converged() {
         flags.push(Flag {
