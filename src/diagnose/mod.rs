@@ -190,7 +190,17 @@ pub struct Diagnosis {
     pub models: Vec<(String, String, String)>,
     /// Notes about choices made.
     pub notes: Vec<String>,
+    /// Whether the final model still fails the noise test with a residual variance above
+    /// [`UNEXPLAINED_VARIANCE_RATIO`] x the noise: a misfit the effects found (or none)
+    /// do not explain, so the named effects may be stand-ins for something outside the
+    /// six of DOMAIN.md §6.
+    pub misfit_left: bool,
 }
+
+/// Residual variance of the final model over the noise variance above which (with a
+/// failed noise test) a misfit is reported as left unexplained: 2.25, an RMSE of 1.5 x
+/// the noise, the issue's own yardstick of a closed gap.
+pub const UNEXPLAINED_VARIANCE_RATIO: f64 = 2.25;
 
 impl Diagnosis {
     /// The first effect found, or `none`.
@@ -748,15 +758,33 @@ pub fn diagnose(
         effects.extend(o.found);
         candidates.extend(o.records);
     }
-    if effects.is_empty() {
-        notes.push(format!(
-            "no effect is significant (F test at {} with at least {:.0} % of the sum of squares \
-             removed, a change of at least {} % passing, and a better leave-one-time-out \
-             score): the simple model is adequate at this noise",
-            settings.significance,
-            100.0 * settings.min_gain,
-            settings.min_change_pct
-        ));
+    let misfit_left =
+        !after.consistent_with_noise && after.variance_ratio > UNEXPLAINED_VARIANCE_RATIO;
+    let rule = format!(
+        "F test at {} with at least {:.0} % of the sum of squares removed, a change of at \
+         least {} % passing, and a better leave-one-time-out score",
+        settings.significance,
+        100.0 * settings.min_gain,
+        settings.min_change_pct
+    );
+    match (effects.is_empty(), misfit_left) {
+        (true, false) => notes.push(format!(
+            "no effect is significant ({rule}): the simple model is adequate at this noise"
+        )),
+        (true, true) => notes.push(format!(
+            "no effect is significant ({rule}), yet the baseline leaves {:.1} x the noise \
+             variance: the data hold a misfit none of the six effects describes (see where it \
+             disagrees)",
+            after.variance_ratio
+        )),
+        (false, true) => notes.push(format!(
+            "the final model still leaves {:.1} x the noise variance: the data hold something \
+             the effects found do not describe. They are the best of the six, not necessarily \
+             the physics: the last one may be standing in for it (check the flags of its \
+             parameters, e.g. values outside the range of ores)",
+            after.variance_ratio
+        )),
+        (false, false) => {}
     }
     Ok(Diagnosis {
         dataset: dataset.spec.name.clone(),
@@ -770,5 +798,6 @@ pub fn diagnose(
         per_test,
         models,
         notes,
+        misfit_left,
     })
 }

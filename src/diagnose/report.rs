@@ -121,7 +121,8 @@ fn noise_test_json(d: &Disagreement) -> Value {
 /// `group`, `stage`, `rmse_pct`, `heldout_rmse_pct`, `score`, `accepted`, `f_statistic`,
 /// `p_value`, `gain`, `max_change_pct`, `signature`, `verdict`}], `disagreement` (the
 /// baseline's regions) and `disagreement_after` [{`test`, `sizes`, `times`, `z`,
-/// `worst_residual_pct`, `text`}], `models`, `notes`.
+/// `worst_residual_pct`, `text`}], `models`, `misfit_left` (the final model still leaves
+/// a misfit beyond the noise, see [`Diagnosis::misfit_left`]), `notes`.
 pub fn to_json(d: &Diagnosis) -> Value {
     json!({
         "dataset": d.dataset,
@@ -150,6 +151,7 @@ pub fn to_json(d: &Diagnosis) -> Value {
             "baseline": b,
             "final": f,
         })).collect::<Vec<_>>(),
+        "misfit_left": d.misfit_left,
         "notes": d.notes,
     })
 }
@@ -270,11 +272,17 @@ pub fn to_text(d: &Diagnosis) -> String {
             c.verdict
         );
     }
-    if d.effects.is_empty() {
+    if d.effects.is_empty() && !d.misfit_left {
         let _ = writeln!(
             s,
             "\neffect: none. No candidate improves on the baseline significantly: the simple \
              model is adequate at this noise."
+        );
+    } else if d.effects.is_empty() {
+        let _ = writeln!(
+            s,
+            "\neffect: none of the six. No candidate improves on the baseline significantly, \
+             but its residuals exceed the noise: the data hold something else."
         );
     }
     for e in &d.effects {
