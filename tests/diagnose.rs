@@ -8,6 +8,8 @@
 //!   noise level (the RMSE of the noisy data against their own noise-free twin).
 //! - `cli`: the `--json` shape, the `--report` folder, and that a folder the user made is
 //!   not written into without `--force`.
+//! - `bundled`: what the diagnosis finds in `ore-data/gold-blends` and `ore-data/malachite`
+//!   against their generating truth.
 //! - `bad_input`: a missing dataset, too few times, a bad `--noise-pct` or
 //!   `--max-effects`: each a clear error.
 //!
@@ -50,6 +52,7 @@ mod detection {
         baseline_rmse_pct: f64,
         final_rmse_pct: f64,
         noise_rmse_pct: f64,
+        misfit_left: bool,
         seconds: f64,
     }
 
@@ -87,6 +90,7 @@ mod detection {
             baseline_rmse_pct: d.baseline_rmse_pct,
             final_rmse_pct: d.final_rmse_pct,
             noise_rmse_pct: noise,
+            misfit_left: d.misfit_left,
             seconds: start.elapsed().as_secs_f64(),
         }
     }
@@ -169,6 +173,13 @@ mod detection {
                         o.ratio(),
                         o.noise_rmse_pct,
                         o.found
+                    ));
+                }
+                // With the right effect (or none) nothing is left for a warning.
+                if o.misfit_left {
+                    failures.push(format!(
+                        "{id} seed {}: a misfit beyond the noise is reported left (found {:?})",
+                        o.seed, o.found
                     ));
                 }
                 // The final model is the baseline or improves on it.
@@ -427,6 +438,80 @@ mod cli {
             std::fs::read_to_string(mine.join("other.txt")).unwrap(),
             "keep"
         );
+    }
+}
+
+mod bundled {
+    //! The bundled reconstructed datasets, whose generating truth is known (truth.toml).
+    use grindkin::diagnose::{diagnose, DiagnoseOptions};
+    use grindkin::fit::FlagKind;
+    use grindkin::io::dataset::Dataset;
+    use std::path::Path;
+
+    fn diagnosis_of(name: &str) -> grindkin::diagnose::Diagnosis {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("ore-data")
+            .join(name);
+        let ds = Dataset::load(&dir).unwrap();
+        diagnose(&ds, &DiagnoseOptions::default(), None).unwrap()
+    }
+
+    #[test]
+    fn gold_blends_bend_below_the_maximum_and_interact_as_in_their_truth() {
+        let d = diagnosis_of("gold-blends");
+        // truth.toml: every ore has D5 with mu = 4 mm, Lambda = 2.5, and the blends an
+        // energy split theta = 1.5 with kappa 0.95 (S+L, L+N) and 1.029 (S+N).
+        let mut found: Vec<(&str, &str)> = d
+            .effects
+            .iter()
+            .map(|e| (e.group.as_str(), e.effect))
+            .collect();
+        found.sort();
+        assert_eq!(
+            found,
+            [
+                ("L", "coarse_abnormal_breakage"),
+                ("N", "coarse_abnormal_breakage"),
+                ("S", "coarse_abnormal_breakage"),
+                ("blends", "blend_interaction"),
+            ]
+        );
+        let blend = d.effects.iter().find(|e| e.group == "blends").unwrap();
+        let value = |name: &str| {
+            let p = blend.parameters.iter().find(|p| p.name == name).unwrap();
+            (p.value, p.ci95.unwrap())
+        };
+        let (theta, ci) = value("theta");
+        assert!(ci.0 < 1.5 && 1.5 < ci.1, "theta {theta} {ci:?}");
+        // kappa = 1 + beta / 4 for a 50/50 pair.
+        for (pair, kappa) in [("beta_L_S", 0.95), ("beta_L_N", 0.95), ("beta_N_S", 1.0292)] {
+            let (beta, _) = value(pair);
+            assert!(
+                (1.0 + beta / 4.0 - kappa).abs() < 0.01,
+                "{pair} {beta}: kappa {}",
+                1.0 + beta / 4.0
+            );
+        }
+        assert!(d.after.consistent_with_noise && !d.misfit_left);
+        assert!(d.final_rmse_pct < 0.5 * d.baseline_rmse_pct);
+    }
+
+    #[test]
+    fn malachite_peaks_at_2_mm_and_the_rest_is_reported_as_unexplained() {
+        let d = diagnosis_of("malachite");
+        // The thesis's "optimum feed size": rates peak at 2 mm.
+        assert_eq!(d.effect(), "coarse_abnormal_breakage");
+        let first = &d.effects[0];
+        let mu = first.parameters.iter().find(|p| p.name == "mu").unwrap();
+        assert!((1.7..2.36).contains(&mu.value), "mu {}", mu.value);
+        // Following the drop 0.534 -> 0.055 1/min takes a size exponent no ore has, and the
+        // tabulated truth is no D5 curve: the tool says both instead of claiming a fit.
+        assert!(first
+            .flags
+            .iter()
+            .any(|f| f.kind == FlagKind::Atypical && f.parameters == ["alpha"]));
+        assert!(d.misfit_left, "variance ratio {}", d.after.variance_ratio);
+        assert!(d.notes.iter().any(|n| n.contains("standing in")));
     }
 }
 
