@@ -7,7 +7,9 @@
 //! ores (two feeds each) and three blends (25/75, 50/50, 75/25).
 //!
 //! Parameters are drawn at random from realistic ranges (listed per effect below and
-//! written to `truth.toml`), so a detector is tested against many cases, not one:
+//! written to `truth.toml`: the ore under `[ore]`, the effect's own parameters under
+//! `[effect_parameters]`, a blend's under `[interaction]`), so a detector is tested
+//! against many cases, not one:
 //!
 //! | effect | base model | effect parameters |
 //! |---|---|---|
@@ -353,7 +355,7 @@ pub fn hidden_effect_dataset_with_noise(
             let c = uniform(&mut r, 2.0, 6.0);
             let _ = writeln!(
                 truth,
-                "[effect]\nstrength = {c:.6}\nfines_size_mm = 0.075\n"
+                "[effect_parameters]\nstrength = {c:.6}\nfines_size_mm = 0.075\n"
             );
             Box::new(FinesCushioning::new(base, &classes, c, 0.075)?)
         }
@@ -362,7 +364,7 @@ pub fn hidden_effect_dataset_with_noise(
             let rho = uniform(&mut r, 4.0, 10.0);
             let _ = writeln!(
                 truth,
-                "[effect]\nweak_fraction = {f:.6}\nrate_ratio = {rho:.6}\n"
+                "[effect_parameters]\nweak_fraction = {f:.6}\nrate_ratio = {rho:.6}\n"
             );
             Box::new(StrengthDistribution::new(&base, f, rho)?)
         }
@@ -370,7 +372,7 @@ pub fn hidden_effect_dataset_with_noise(
             let k = uniform(&mut r, 0.03, 0.08);
             let _ = writeln!(
                 truth,
-                "[effect]\nchip_rate_per_min = {k:.6}\nchip_size_mm = 0.150\n"
+                "[effect_parameters]\nchip_rate_per_min = {k:.6}\nchip_size_mm = 0.150\n"
             );
             Box::new(Chipping::new(&base, &classes, k, 0.150)?)
         }
@@ -486,6 +488,10 @@ mod tests {
             let sieves = parse_sieves(Path::new("sieves.csv"), &to_csv(&d.records)).unwrap();
             assert_eq!(spec.tests.len(), sieves.tests.len());
             assert!(d.truth_toml.contains(effect.identifier()));
+            // truth.toml is TOML (a reader can compare a diagnosis with it).
+            let truth: toml::Table = toml::from_str(&d.truth_toml)
+                .unwrap_or_else(|e| panic!("{}: {e}", effect.identifier()));
+            assert_eq!(truth["effect"].as_str(), Some(effect.identifier()));
             assert_eq!(Effect::from_identifier(effect.identifier()), Some(effect));
         }
     }
