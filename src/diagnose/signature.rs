@@ -14,7 +14,7 @@
 //! | `strength_distribution` | the top-class plot has two slopes, the steep one while fines are still negligible | early over late D4 slope of each feed |
 //! | `non_normalizable_breakage` | BII curves of different feeds do not collapse on `x_i/x_j` | slope of `ln B_ij` against the parent size at equal size ratios (D7) |
 //! | `coarse_abnormal_breakage` | the coarsest feed breaks slower than the power law through the finer feeds | its D4 rate over the extrapolated power law |
-//! | `chipping` | an excess of fines that the current B does not make: chips accumulate, so after the first minutes the fine sieves of every test pass more than the fitted model predicts | per test, z of the finest third of the sieves' passing residuals after 2 min |
+//! | `chipping` | an excess of fines that the current B does not make: the fitted model absorbs part of the early excess in a richer fine branch of D6, so what remains is a contrast in time, the pan over-predicted at the first analyses and under-predicted at the late ones | per test, the pan's mean D8 residual (noise units) after 10 min minus that up to 2 min |
 //! | `blend_interaction` | the blends differ from the mass-weighted PSDs of their ores | RMS of the blends' D8 residuals of the additive model over the noise |
 
 use crate::fit::data::FitData;
