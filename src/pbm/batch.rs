@@ -438,7 +438,8 @@ fn common_step(times_min: &[f64]) -> Option<(f64, u64)> {
     };
     let g = units.iter().fold(0, |g, &u| gcd(g, u));
     let last = *units.last()?;
-    (g > 0 && last / g <= MAX_COMMON_STEPS).then(|| (g as f64 * 1e-6, last / g))
+    // Divided, not multiplied by the inexact 1e-6: 0.1 min comes out as 0.1.
+    (g > 0 && last / g <= MAX_COMMON_STEPS).then(|| (g as f64 / 1e6, last / g))
 }
 
 impl StepExponentials {
@@ -532,7 +533,9 @@ const TAYLOR_DEGREE: usize = 14;
 /// lower-triangular matrices stay lower triangular (n^3/6 multiplications each) and
 /// nothing is allocated beyond `scratch`; for the batch system matrices of D1 this is
 /// an order of magnitude faster than a general Pade exponential, and agrees with it to
-/// about 1e-15 (tested).
+/// 1e-13 for rates up to 80 1/min over 30 min (tested). The diagonal, `exp(a_ii t)`, is
+/// recomputed exactly after every squaring; in that stiffest case it is then closer to
+/// the exact value than nalgebra's Pade result (1e-17 against 1.5e-14 off).
 pub fn lower_triangular_exponential(
     a: &[f64],
     n: usize,
@@ -570,9 +573,17 @@ pub fn lower_triangular_exponential(
             out[i * n + i] += 1.0;
         }
     }
-    for _ in 0..squarings {
+    // Squarings, each followed by the exact diagonal of exp(A t 2^(j - s)) (the
+    // exponentials of the diagonal of A): squaring doubles the relative round-off of the
+    // diagonal every time, and with it the error it feeds into the entries below
+    // (Al-Mohy & Higham 2009, recomputing the diagonal of triangular matrices).
+    for j in 1..=squarings {
         lower_triangular_product(out, out, n, tmp);
         out.copy_from_slice(tmp);
+        let step = t / 2f64.powi(squarings - j);
+        for i in 0..n {
+            out[i * n + i] = (a[i * n + i] * step).exp();
+        }
     }
 }
 
