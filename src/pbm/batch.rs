@@ -420,14 +420,17 @@ pub struct StepExponentials {
     scratch: Vec<f64>,
 }
 
-/// The largest step dividing every interval of `times_min` (to 1e-6 min), with the number
-/// of such steps to the last time; `None` if that number is too large.
+/// The largest step dividing every interval of `times_min`, with the number of such
+/// steps to the last time; `None` if that number is too large or a time is not a whole
+/// number of micro-minutes (1e-6 min) up to round-off. The round-off allowed is a few
+/// units in the last place: accepting more would move an output time (a time of
+/// 1.5709469 min taken as 1.570947 misplaces the state by `S dt`, 1e-9 of the feed).
 fn common_step(times_min: &[f64]) -> Option<(f64, u64)> {
     let units: Vec<u64> = times_min
         .iter()
-        .map(|t| {
-            let u = t * 1e6;
-            ((u - u.round()).abs() <= 1e-6 * u.max(1.0)).then(|| u.round() as u64)
+        .map(|&t| {
+            let u = (t * 1e6).round();
+            ((u / 1e6 - t).abs() <= 4.0 * f64::EPSILON * t).then_some(u as u64)
         })
         .collect::<Option<_>>()?;
     let gcd = |mut a: u64, mut b: u64| {
@@ -618,10 +621,15 @@ mod tests {
         assert_eq!(common_step(&[0.5, 1.0, 2.0, 5.0, 30.0]), Some((0.5, 60)));
         assert_eq!(common_step(&[0.3, 0.7]), Some((0.1, 7)));
         assert_eq!(common_step(&[1.0, 1e5]), None);
+        // Thirds of an arbitrary time are no micro-minute grid: not rounded onto one
+        // (proptest found 1.5709469 min stepped as 1.570947, 8.6e-10 off).
+        let t_max = 4.71284065165893;
+        assert_eq!(common_step(&[t_max / 3.0, t_max]), None);
         for times in [
             vec![0.5, 1.0, 2.0, 5.0, 10.0, 30.0],
             vec![0.0, 0.37, 2.9, 2.9, 11.3],
             vec![1.0, 9000.0],
+            vec![t_max / 3.0, t_max],
         ] {
             let mut out = vec![0.0; n * times.len()];
             StepExponentials::default().states(&a, n, &feed, &times, &mut out);
