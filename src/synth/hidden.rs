@@ -7,7 +7,9 @@
 //! ores (two feeds each) and three blends (25/75, 50/50, 75/25).
 //!
 //! Parameters are drawn at random from realistic ranges (listed per effect below and
-//! written to `truth.toml`), so a detector is tested against many cases, not one:
+//! written to `truth.toml`: the ore under `[ore]`, the effect's own parameters under
+//! `[effect_parameters]`, a blend's under `[interaction]`), so a detector is tested
+//! against many cases, not one:
 //!
 //! | effect | base model | effect parameters |
 //! |---|---|---|
@@ -25,6 +27,9 @@
 use super::{mono_size_feed, rng, sample_records, Rng, SievingNoise, SyntheticDataset};
 use crate::blend::{Blend, BlendComponent};
 use crate::error::SolveError;
+use crate::fit::data::first_feed_class;
+use crate::io::dataset::Dataset;
+use crate::io::DataError;
 use crate::pbm::effects::{
     Chipping, FinesCushioning, FirstOrder, GrindingModel, StrengthDistribution,
 };
@@ -169,9 +174,10 @@ pub fn blend_records(
     r: &mut Rng,
     truth: &BlendTruth,
     resolved: bool,
+    noise: &SievingNoise,
 ) -> Result<(Vec<crate::io::sieves::SieveRecord>, String, String), SolveError> {
     let classes = hidden_classes();
-    let noise = SievingNoise::default();
+    let noise = *noise;
     let mut times = vec![0.0];
     times.extend_from_slice(&HIDDEN_TIMES_MIN);
     let (sel_a, br_a) = random_ore(r, false);
@@ -259,7 +265,7 @@ pub fn blend_dataset(
     resolved: bool,
 ) -> Result<SyntheticDataset, SolveError> {
     let mut r = rng(seed);
-    let (records, tests, text) = blend_records(&mut r, truth, resolved)?;
+    let (records, tests, text) = blend_records(&mut r, truth, resolved, &SievingNoise::default())?;
     let dataset_toml = format!(
         "name = \"synthetic-blends-{seed}\"\nsource = \"synthetic\"\ncitation = \"grindkin synth::hidden::blend_dataset, seed {seed}\"\n\n{tests}"
     );
@@ -276,9 +282,21 @@ pub fn blend_dataset(
 
 /// A dataset hiding `effect`, drawn with `seed`.
 pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDataset, SolveError> {
+    hidden_effect_dataset_with_noise(effect, seed, &SievingNoise::default())
+}
+
+/// [`hidden_effect_dataset`] sieved with `noise` instead of the default. Every random
+/// parameter is drawn before any sample is sieved, so the same `effect` and `seed` give
+/// the same truth whatever the noise: with [`SievingNoise::none`] the files hold the
+/// noise-free fractions of the noisy dataset (the noise level of a diagnosis test).
+pub fn hidden_effect_dataset_with_noise(
+    effect: Effect,
+    seed: u64,
+    noise: &SievingNoise,
+) -> Result<SyntheticDataset, SolveError> {
     let classes = hidden_classes();
     let mut r = rng(seed);
-    let noise = SievingNoise::default();
+    let noise = *noise;
     let mut times = vec![0.0];
     times.extend_from_slice(&HIDDEN_TIMES_MIN);
     let name = format!("hidden-{}-{seed}", effect.identifier());
@@ -309,7 +327,8 @@ pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDatas
             theta: uniform(&mut r, 1.5, 3.0),
             beta: uniform(&mut r, -0.8, -0.3),
         };
-        let (records, tests, truth_text) = blend_records(&mut r, &truth_interaction, false)?;
+        let (records, tests, truth_text) =
+            blend_records(&mut r, &truth_interaction, false, &noise)?;
         toml.push_str(&tests);
         truth.push_str(&truth_text);
         return Ok(SyntheticDataset {
@@ -336,7 +355,7 @@ pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDatas
             let c = uniform(&mut r, 2.0, 6.0);
             let _ = writeln!(
                 truth,
-                "[effect]\nstrength = {c:.6}\nfines_size_mm = 0.075\n"
+                "[effect_parameters]\nstrength = {c:.6}\nfines_size_mm = 0.075\n"
             );
             Box::new(FinesCushioning::new(base, &classes, c, 0.075)?)
         }
@@ -345,7 +364,7 @@ pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDatas
             let rho = uniform(&mut r, 4.0, 10.0);
             let _ = writeln!(
                 truth,
-                "[effect]\nweak_fraction = {f:.6}\nrate_ratio = {rho:.6}\n"
+                "[effect_parameters]\nweak_fraction = {f:.6}\nrate_ratio = {rho:.6}\n"
             );
             Box::new(StrengthDistribution::new(&base, f, rho)?)
         }
@@ -353,7 +372,7 @@ pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDatas
             let k = uniform(&mut r, 0.03, 0.08);
             let _ = writeln!(
                 truth,
-                "[effect]\nchip_rate_per_min = {k:.6}\nchip_size_mm = 0.150\n"
+                "[effect_parameters]\nchip_rate_per_min = {k:.6}\nchip_size_mm = 0.150\n"
             );
             Box::new(Chipping::new(&base, &classes, k, 0.150)?)
         }
@@ -375,6 +394,71 @@ pub fn hidden_effect_dataset(effect: Effect, seed: u64) -> Result<SyntheticDatas
     })
 }
 
+/// The sieving noise of a dataset on the scale of a diagnosis: the RMSE [% passing] of
+/// cumulative passing between the samples of `noisy` and the same samples of its
+/// noise-free twin `clean` (the same effect and seed sieved with [`SievingNoise::none`],
+/// see [`hidden_effect_dataset_with_noise`]).
+///
+/// It is taken over the points the fit and `grindkin diagnose` measure their RMSE on
+/// ([`crate::fit::passing_rmse_pct`]): every ground product (time > 0) of every test, at
+/// every sieve from the coarsest class holding feed material
+/// ([`crate::fit::data::first_feed_class`]) down to the finest sieve. A model that has
+/// found the truth fits the noisy data with about this RMSE (a little less, by the
+/// parameters it spends on the noise), so it is the yardstick of a diagnosis's final RMSE.
+/// Only whole-sample analyses are compared (not component-resolved ones).
+///
+/// Errors if the two datasets do not hold the same tests, times and sieves.
+pub fn noise_rmse_pct(noisy: &Dataset, clean: &Dataset) -> Result<f64, DataError> {
+    let file = noisy.sieves.file.as_path();
+    let mut sum_sq = 0.0;
+    let mut n = 0usize;
+    for a in &noisy.sieves.tests {
+        let b = clean.sieves.test(&a.id).ok_or_else(|| {
+            DataError::new(file, "the noise-free twin has no such test").in_test(&a.id)
+        })?;
+        if a.samples.len() != b.samples.len() {
+            return Err(DataError::new(
+                file,
+                format!(
+                    "{} samples here, {} in the noise-free twin",
+                    a.samples.len(),
+                    b.samples.len()
+                ),
+            )
+            .in_test(&a.id));
+        }
+        let first = first_feed_class(&a.feed().fractions());
+        for (sa, sb) in a.samples.iter().zip(&b.samples).skip(1) {
+            if sa.time_min != sb.time_min || sa.sieves_mm != sb.sieves_mm {
+                return Err(DataError::new(
+                    file,
+                    format!(
+                        "the sample at {} min differs in time or sieves from the noise-free twin",
+                        sa.time_min
+                    ),
+                )
+                .in_test(&a.id)
+                .at_line(sa.first_line));
+            }
+            let (fa, fb) = (sa.fractions(), sb.fractions());
+            // Cumulative passing of the sieve under class s: the sum of the finer classes.
+            let (mut pa, mut pb) = (0.0, 0.0);
+            for s in (0..fa.len() - 1).rev() {
+                pa += fa[s + 1];
+                pb += fb[s + 1];
+                if s >= first {
+                    sum_sq += (100.0 * (pa - pb)).powi(2);
+                    n += 1;
+                }
+            }
+        }
+    }
+    if n == 0 {
+        return Err(DataError::new(file, "no ground product to compare"));
+    }
+    Ok((sum_sq / n as f64).sqrt())
+}
+
 fn readme(effect: Effect, seed: u64) -> String {
     format!(
         "# Synthetic dataset hiding `{}` (seed {seed})\n\n\
@@ -392,6 +476,7 @@ mod tests {
     use super::*;
     use crate::io::dataset::parse_dataset_spec;
     use crate::io::sieves::{parse_sieves, to_csv};
+    use crate::synth::SievingNoise;
     use std::path::Path;
 
     #[test]
@@ -403,7 +488,68 @@ mod tests {
             let sieves = parse_sieves(Path::new("sieves.csv"), &to_csv(&d.records)).unwrap();
             assert_eq!(spec.tests.len(), sieves.tests.len());
             assert!(d.truth_toml.contains(effect.identifier()));
+            // truth.toml is TOML (a reader can compare a diagnosis with it).
+            let truth: toml::Table = toml::from_str(&d.truth_toml)
+                .unwrap_or_else(|e| panic!("{}: {e}", effect.identifier()));
+            assert_eq!(truth["effect"].as_str(), Some(effect.identifier()));
             assert_eq!(Effect::from_identifier(effect.identifier()), Some(effect));
+        }
+    }
+
+    #[test]
+    fn the_noise_rmse_is_zero_for_the_twin_itself_and_near_the_sieving_cv_otherwise() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (noisy_dir, clean_dir) = (tmp.path().join("noisy"), tmp.path().join("clean"));
+        hidden_effect_dataset(Effect::None, 5)
+            .unwrap()
+            .write(&noisy_dir, crate::io::atomic::Overwrite::Refuse)
+            .unwrap();
+        hidden_effect_dataset_with_noise(Effect::None, 5, &SievingNoise::none(500.0))
+            .unwrap()
+            .write(&clean_dir, crate::io::atomic::Overwrite::Refuse)
+            .unwrap();
+        let noisy = Dataset::load(&noisy_dir).unwrap();
+        let clean = Dataset::load(&clean_dir).unwrap();
+        assert_eq!(noise_rmse_pct(&clean, &clean).unwrap(), 0.0);
+        // 2.5 % of the mass on a screen, a few screens holding most of it, losses: a few
+        // tenths of a percent passing.
+        let r = noise_rmse_pct(&noisy, &clean).unwrap();
+        assert!((0.1..1.0).contains(&r), "{r}");
+        // A dataset that is not the twin is refused.
+        let other_dir = tmp.path().join("other");
+        hidden_effect_dataset(Effect::BlendInteraction, 5)
+            .unwrap()
+            .write(&other_dir, crate::io::atomic::Overwrite::Refuse)
+            .unwrap();
+        let other = Dataset::load(&other_dir).unwrap();
+        let e = noise_rmse_pct(&noisy, &other).unwrap_err().to_string();
+        assert!(e.contains("no such test"), "{e}");
+    }
+
+    #[test]
+    fn the_noise_free_twin_has_the_same_truth() {
+        for effect in [Effect::FinesCushioning, Effect::BlendInteraction] {
+            let noisy = hidden_effect_dataset(effect, 7).unwrap();
+            let clean =
+                hidden_effect_dataset_with_noise(effect, 7, &SievingNoise::none(500.0)).unwrap();
+            assert_eq!(noisy.truth_toml, clean.truth_toml);
+            assert_eq!(noisy.dataset_toml, clean.dataset_toml);
+            assert_eq!(noisy.records.len(), clean.records.len());
+            // Same samples, same sizes; the clean masses are the exact fractions of 500 g.
+            let mut total = std::collections::BTreeMap::new();
+            for (a, b) in noisy.records.iter().zip(&clean.records) {
+                assert_eq!(
+                    (&a.test, a.time_min, a.size_mm),
+                    (&b.test, b.time_min, b.size_mm)
+                );
+                *total
+                    .entry((b.test.clone(), b.time_min.to_bits()))
+                    .or_insert(0.0) += b.retained_g;
+                if b.retained_g > 50.0 {
+                    assert!((a.retained_g / b.retained_g - 1.0).abs() < 0.15);
+                }
+            }
+            assert!(total.values().all(|t: &f64| (t - 500.0).abs() < 1e-9));
         }
     }
 }
