@@ -14,7 +14,7 @@ use crate::diagnose::disagreement::{Disagreement, Region, TestMap};
 use crate::diagnose::{CandidateRecord, Diagnosis, FoundEffect};
 use crate::fit::workflow::ParameterEstimate;
 use crate::io::atomic::{write_atomic, Overwrite};
-use crate::plot::{HeatMap, PlotError};
+use crate::plot::{file_stem, HeatMap, PlotError};
 use crate::sizes::fmt_size;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -326,18 +326,6 @@ pub fn to_text(d: &Diagnosis) -> String {
         let _ = writeln!(s, "note: {n}");
     }
     s
-}
-
-fn file_stem(id: &str) -> String {
-    id.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 fn heat_map(map: &TestMap, when: &str, scale: f64) -> HeatMap {

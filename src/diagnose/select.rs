@@ -337,18 +337,6 @@ fn passing_sites(data: &FitData, k: usize) -> usize {
             .count()
 }
 
-/// The distinct grinding times of `data` [min], increasing.
-fn distinct_times(data: &FitData) -> Vec<f64> {
-    let mut times: Vec<f64> = data
-        .tests
-        .iter()
-        .flat_map(|t| t.times_min.iter().copied())
-        .collect();
-    times.sort_by(f64::total_cmp);
-    times.dedup();
-    times
-}
-
 /// `data` split at grinding time `time`: the training data without the analyses at that
 /// time (a test with no other time keeps it), and the held-out data with only them (a
 /// test without that time keeps its first analysis at weight 0). Every test stays, so
@@ -401,7 +389,7 @@ pub fn heldout<M: ForwardModel>(
     let mut squares = 0.0;
     let mut count = 0usize;
     let mut folds = 0;
-    for time in distinct_times(data) {
+    for time in data.distinct_times_min() {
         let (train, held) = split_at_time(data, time);
         let Ok(problem) = BatchProblem::new(model, &train, settings.objective) else {
             continue;

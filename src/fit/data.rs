@@ -519,8 +519,8 @@ impl FitData {
         self.tests.iter().map(FitTest::n_times).sum()
     }
 
-    /// Checks there are enough distributions for a back-calculation (D8, §4).
-    pub fn check_for_backcalc(&self) -> Result<(), FitError> {
+    /// The distinct grinding times of all tests [min], increasing.
+    pub fn distinct_times_min(&self) -> Vec<f64> {
         let mut times: Vec<f64> = self
             .tests
             .iter()
@@ -528,6 +528,12 @@ impl FitData {
             .collect();
         times.sort_by(f64::total_cmp);
         times.dedup();
+        times
+    }
+
+    /// Checks there are enough distributions for a back-calculation (D8, §4).
+    pub fn check_for_backcalc(&self) -> Result<(), FitError> {
+        let times = self.distinct_times_min();
         if times.len() < MIN_DISTRIBUTIONS {
             return Err(FitError::Dataset {
                 file: self.source.clone(),
