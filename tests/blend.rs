@@ -144,14 +144,24 @@ fn component_resolved_analyses_pin_down_the_energy_split() {
     };
     let (_a, total_only) = study_of(3, truth, false);
     let (_b, resolved) = study_of(3, truth, true);
-    let se = |s: &BlendStudy| s.fits[0].parameters[0].stderr.unwrap();
+    let theta = |s: &BlendStudy| s.fits[0].parameters[0].clone();
+    assert_eq!(theta(&resolved).name, "theta");
     assert!(resolved.blend.data.tests.len() > total_only.blend.data.tests.len());
+    // The blend tests' own share of the uncertainty shrinks by more than 30 % ...
+    let own = |s: &BlendStudy| theta(s).stderr_blend_data.unwrap();
     assert!(
-        se(&resolved) < 0.7 * se(&total_only),
+        own(&resolved) < 0.7 * own(&total_only),
         "{} vs {}",
-        se(&resolved),
-        se(&total_only)
+        own(&resolved),
+        own(&total_only)
     );
+    // ... while the part the ores' own fits carry in is the same for both, so the whole
+    // standard error shrinks less, and is never below the blend tests' share.
+    let se = |s: &BlendStudy| theta(s).stderr.unwrap();
+    assert!(se(&resolved) < se(&total_only));
+    for s in [&resolved, &total_only] {
+        assert!(se(s) > own(s), "{} vs {}", se(s), own(s));
+    }
 }
 
 fn grindkin() -> Command {

@@ -53,6 +53,9 @@ mod detection {
         final_rmse_pct: f64,
         noise_rmse_pct: f64,
         misfit_left: bool,
+        /// For blend cases: whether the 95 % intervals of the found interaction hold the
+        /// hidden `theta` and `beta`.
+        interval_holds_truth: Option<[bool; 2]>,
         seconds: f64,
     }
 
@@ -83,7 +86,11 @@ mod detection {
         let start = std::time::Instant::now();
         let d = diagnose(&noisy, &options, None)
             .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", effect.identifier()));
+        let interval_holds_truth = (effect == Effect::BlendInteraction)
+            .then(|| blend_intervals_hold_truth(&d, effect, seed))
+            .flatten();
         Outcome {
+            interval_holds_truth,
             effect,
             seed,
             found: d.identifiers(),
@@ -93,6 +100,31 @@ mod detection {
             misfit_left: d.misfit_left,
             seconds: start.elapsed().as_secs_f64(),
         }
+    }
+
+    /// Whether the 95 % intervals of `theta` and of the pair's `beta` in the interaction
+    /// found by `d` hold the values hidden in the case (its truth.toml).
+    fn blend_intervals_hold_truth(
+        d: &grindkin::diagnose::Diagnosis,
+        effect: Effect,
+        seed: u64,
+    ) -> Option<[bool; 2]> {
+        let truth: toml::Value =
+            toml::from_str(&hidden_effect_dataset(effect, seed).unwrap().truth_toml).unwrap();
+        let found = d.effects.iter().find(|e| e.group == "blends")?;
+        let holds = |name: &str, key: &str| {
+            let t = truth["interaction"][key].as_float().unwrap();
+            found
+                .parameters
+                .iter()
+                .find(|p| p.name == name)
+                .and_then(|p| p.ci95)
+                .is_some_and(|(lo, hi)| lo <= t && t <= hi)
+        };
+        Some([
+            holds("theta", "theta"),
+            holds("beta_hard_soft", "beta_hard_soft"),
+        ])
     }
 
     #[test]
@@ -189,6 +221,25 @@ mod detection {
                         o.seed, o.final_rmse_pct, o.baseline_rmse_pct
                     ));
                 }
+            }
+        }
+        // The interaction's intervals include the uncertainty of the ores' own fits
+        // (two-step estimation): at 95 % they hold the hidden values in about 19 of 20
+        // cases; 17 is the binomial 2 % lower tail.
+        for (k, name) in ["theta", "beta"].iter().enumerate() {
+            let held = outcomes
+                .iter()
+                .filter_map(|o| o.interval_holds_truth)
+                .filter(|h| h[k])
+                .count();
+            let _ = writeln!(
+                table,
+                "blend_interaction: 95 % interval of {name} holds the truth in {held}/{CASES}"
+            );
+            if held < 17 {
+                failures.push(format!(
+                    "the 95 % interval of {name} holds the truth in only {held}/{CASES} cases"
+                ));
             }
         }
         println!("{table}");

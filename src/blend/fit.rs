@@ -26,7 +26,7 @@ use crate::blend::{Blend, BlendComponent, Interaction};
 use crate::error::{ModelError, SolveError};
 use crate::fit::data::{first_feed_class, FitData, FitError, FitTest, ScreenWeights};
 use crate::fit::lsq::Fitter;
-use crate::fit::model::{ForwardModel, Predictions};
+use crate::fit::model::{AustinModel, ForwardModel, GivenParameters, Predictions};
 use crate::fit::objective::{passing_rmse_pct, BatchProblem};
 use crate::fit::params::{Parameter, ParameterLayout, Transform};
 use crate::fit::uncertainty::{self, CovarianceKind, Flag};
@@ -43,8 +43,8 @@ pub const SIGNIFICANCE: f64 = 0.01;
 
 /// Smallest change of some component's rates, `max |f_k - 1|` over the blend tests, that
 /// counts as an interaction (3 %). With hundreds of screens an F test flags departures far
-/// too small to matter, and the pure-ore models' own errors (their uncertainty is not
-/// propagated into the interaction fit) produce departures of 1-2 % on additive blends;
+/// too small to matter, and the pure-ore models' own errors (which the F test does not
+/// account for; only the intervals do) produce departures of 1-2 % on additive blends;
 /// below 3 % the interaction changes grinding times by less than a sieve analysis can
 /// resolve, so additivity is reported as adequate.
 pub const MIN_RATE_EFFECT: f64 = 0.03;
@@ -223,6 +223,65 @@ pub struct InteractionModel {
     pub form: InteractionForm,
     blends: Vec<BlendTest>,
     cases: Vec<Case>,
+    /// Each ore's fitted model, for the uncertainty its parameters carry into the
+    /// interaction's (two-step estimation).
+    sources: Vec<OreSource>,
+    class_sets: Vec<SizeClasses>,
+}
+
+/// An ore's pure-test fit as the interaction model needs it.
+#[derive(Debug, Clone)]
+struct OreSource {
+    model: AustinModel,
+    reference: SizeClasses,
+    /// Natural values of all parameters.
+    values: Vec<f64>,
+    /// Indices of the free, determined parameters and their names.
+    free: Vec<(usize, String)>,
+    /// Covariance of those (natural units).
+    covariance: Vec<Vec<f64>>,
+}
+
+impl OreSource {
+    fn of(fit: &FitResult, reference: &SizeClasses) -> Self {
+        let free: Vec<(usize, String)> = fit
+            .parameters
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| !p.fixed && p.stderr.is_some_and(|s| s.is_finite() && s > 0.0))
+            .map(|(k, p)| (k, p.name.clone()))
+            .collect();
+        let at = |name: &str| fit.correlation_names.iter().position(|n| n == name);
+        let covariance = free
+            .iter()
+            .map(|(a, na)| {
+                free.iter()
+                    .map(|(b, nb)| {
+                        let (sa, sb) = (
+                            fit.parameters[*a].stderr.unwrap_or(0.0),
+                            fit.parameters[*b].stderr.unwrap_or(0.0),
+                        );
+                        let rho = if a == b {
+                            1.0
+                        } else {
+                            match (at(na), at(nb)) {
+                                (Some(i), Some(j)) => fit.correlation[i][j].unwrap_or(0.0),
+                                _ => 0.0,
+                            }
+                        };
+                        rho * sa * sb
+                    })
+                    .collect()
+            })
+            .collect();
+        Self {
+            model: fit.model,
+            reference: reference.clone(),
+            values: fit.values(),
+            free,
+            covariance,
+        }
+    }
 }
 
 impl InteractionModel {
@@ -259,7 +318,22 @@ impl InteractionModel {
             form,
             blends: blend.blends.clone(),
             cases: blend.cases.clone(),
+            sources: ore_fits
+                .iter()
+                .map(|(_, fit, reference)| OreSource::of(fit, reference))
+                .collect(),
+            class_sets: blend.data.class_sets.clone(),
         })
+    }
+
+    /// The same model with ore `o`'s parameters at natural `values`.
+    fn with_ore_values(&self, o: usize, values: &[f64]) -> Result<Self, ModelError> {
+        let mut m = self.clone();
+        let src = &self.sources[o];
+        for (c, classes) in self.class_sets.iter().enumerate() {
+            m.models[c][o] = src.model.batch(values, classes, &src.reference)?;
+        }
+        Ok(m)
     }
 
     /// Number of parameters.
@@ -348,6 +422,53 @@ impl ForwardModel for InteractionModel {
         p
     }
 
+    /// Every free parameter of every ore's pure-test fit, with the covariance of that
+    /// fit (ores fitted on separate tests are independent): the interaction is fitted
+    /// with them held fixed, and their uncertainty widens its intervals.
+    fn given_parameters(&self) -> Option<GivenParameters<Self>> {
+        let mut names = Vec::new();
+        let mut perturbed = Vec::new();
+        let mut blocks = Vec::new();
+        for (o, src) in self.sources.iter().enumerate() {
+            let mut kept = Vec::new();
+            for (j, (k, name)) in src.free.iter().enumerate() {
+                // a hundredth of a standard error: well inside the bounds and the
+                // linear range, well above round-off
+                let step = 0.01 * src.covariance[j][j].sqrt();
+                let moved = |sign: f64| {
+                    let mut v = src.values.clone();
+                    v[*k] += sign * step;
+                    self.with_ore_values(o, &v)
+                };
+                if let (Ok(up), Ok(down)) = (moved(1.0), moved(-1.0)) {
+                    names.push(format!("{}.{name}", self.ores[o]));
+                    perturbed.push((up, down, step));
+                    kept.push(j);
+                }
+            }
+            blocks.push((kept, &src.covariance));
+        }
+        if perturbed.is_empty() {
+            return None;
+        }
+        let n = perturbed.len();
+        let mut covariance = vec![vec![0.0; n]; n];
+        let mut at = 0;
+        for (kept, cov) in blocks {
+            for (a, &ja) in kept.iter().enumerate() {
+                for (b, &jb) in kept.iter().enumerate() {
+                    covariance[at + a][at + b] = cov[ja][jb];
+                }
+            }
+            at += kept.len();
+        }
+        Some(GivenParameters {
+            names,
+            perturbed,
+            covariance,
+        })
+    }
+
     fn workspace(&self, data: &FitData) -> InteractionWorkspace {
         InteractionWorkspace {
             batch: BatchWorkspace::new(data.reference.n_classes()),
@@ -429,8 +550,13 @@ pub struct InteractionParameter {
     pub name: String,
     /// Estimate [-].
     pub value: f64,
-    /// Standard error [-].
+    /// Standard error [-], including the uncertainty of the ores' own fits, which the
+    /// interaction takes as given (two-step estimation).
     pub stderr: Option<f64>,
+    /// The part of the standard error due to the blend tests alone, as if the ores'
+    /// parameters were exact [-]: far below `stderr`, more pure-ore tests would help
+    /// more than more blend tests.
+    pub stderr_blend_data: Option<f64>,
     /// 95 % interval [-].
     pub ci95: Option<(f64, f64)>,
 }
@@ -671,6 +797,7 @@ pub fn study_blends(dataset: &Dataset, options: &BlendOptions) -> Result<BlendSt
                 name: par.name.clone(),
                 value: best.values[k],
                 stderr: unc.as_ref().and_then(|u| u.stderr[k]),
+                stderr_blend_data: unc.as_ref().and_then(|u| u.stderr_own_data[k]),
                 ci95: unc.as_ref().and_then(|u| u.ci95[k]),
             })
             .collect();

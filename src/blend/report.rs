@@ -93,7 +93,7 @@ fn params_json(f: &InteractionFit) -> Value {
             .map(|p| {
                 (
                     p.name.clone(),
-                    json!({"value": p.value, "stderr": p.stderr, "ci95": p.ci95}),
+                    json!({"value": p.value, "stderr": p.stderr, "stderr_blend_data": p.stderr_blend_data, "ci95": p.ci95}),
                 )
             })
             .collect(),
@@ -148,6 +148,10 @@ pub fn to_text(study: &BlendStudy, what_if: Option<&WhatIf>) -> String {
             params.join(" ")
         );
     }
+    let _ = writeln!(
+        out,
+        "  (± includes the uncertainty of the ores' own fits, which the interaction takes as given)"
+    );
     match study.chosen {
         Some(c) => {
             let _ = writeln!(out, "  chosen: {}", study.fits[c].form.name());
@@ -266,15 +270,17 @@ pub fn write_report(
     if let Some(c) = study.chosen {
         let _ = writeln!(
             md,
-            "| parameter | value | standard error | 95 % interval |\n|---|---|---|---|"
+            "| parameter | value | standard error | of which the blend tests alone | 95 % interval |\n|---|---|---|---|---|"
         );
         for p in &study.fits[c].parameters {
             let _ = writeln!(
                 md,
-                "| {} | {:.4} | {} | {} |",
+                "| {} | {:.4} | {} | {} | {} |",
                 p.name,
                 p.value,
                 p.stderr.map_or("-".into(), |s| format!("{s:.4}")),
+                p.stderr_blend_data
+                    .map_or("-".into(), |s| format!("{s:.4}")),
                 p.ci95
                     .map_or("-".into(), |(a, b)| format!("[{a:.4}, {b:.4}]"))
             );

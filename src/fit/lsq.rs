@@ -65,6 +65,22 @@ pub trait LeastSquares: Sync {
     fn clusters(&self) -> Option<Vec<usize>> {
         None
     }
+
+    /// Parameters estimated elsewhere, from independent data, and held fixed in this
+    /// fit: the sensitivity of the residuals at `values` to each (a column per
+    /// parameter) and their covariance. `None` (the default): there are none.
+    fn given_sensitivity(&self, _values: &[f64]) -> Option<GivenSensitivity> {
+        None
+    }
+}
+
+/// What [`LeastSquares::given_sensitivity`] returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GivenSensitivity {
+    /// d residual / d parameter, one column per given parameter.
+    pub jacobian: nalgebra::DMatrix<f64>,
+    /// Covariance of the given parameters.
+    pub covariance: nalgebra::DMatrix<f64>,
 }
 
 /// Evaluates `problem` at `values`, turning errors and non-finite residuals into an error.

@@ -108,6 +108,31 @@ pub trait ForwardModel: Sync {
     fn identifiability(&self, _values: &[f64], _data: &FitData) -> Vec<Flag> {
         Vec::new()
     }
+
+    /// Parameters this model takes as given from an earlier fit to other, independent
+    /// data (two-step estimation: a blend's interaction law is fitted with each ore's S
+    /// and B held at their pure-ore fits). [`crate::fit::uncertainty::analyse`] adds what
+    /// their uncertainty does to this fit's estimates. Default: none.
+    fn given_parameters(&self) -> Option<GivenParameters<Self>>
+    where
+        Self: Sized,
+    {
+        None
+    }
+}
+
+/// Parameters a [`ForwardModel`] takes as given (see
+/// [`ForwardModel::given_parameters`]): the model with each moved up and down by a small
+/// step, and their covariance from the fit that estimated them.
+#[derive(Debug, Clone)]
+pub struct GivenParameters<M> {
+    /// Names, for reports (e.g. `S.alpha`).
+    pub names: Vec<String>,
+    /// Per parameter: the model with it at `value + step`, at `value - step`, and the
+    /// step (natural units).
+    pub perturbed: Vec<(M, M, f64)>,
+    /// Covariance of the parameters (natural units), `names.len()` square.
+    pub covariance: Vec<Vec<f64>>,
 }
 
 /// Which form of D5 is fitted.

@@ -24,7 +24,7 @@
 //! [`LeastSquares`] problem for [`crate::fit::lsq::Fitter`].
 
 use crate::fit::data::FitData;
-use crate::fit::lsq::LeastSquares;
+use crate::fit::lsq::{GivenSensitivity, LeastSquares};
 use crate::fit::model::{ForwardModel, Predictions};
 use serde::Serialize;
 
@@ -310,6 +310,47 @@ impl<M: ForwardModel> LeastSquares for BatchProblem<'_, M> {
             ids.push(g);
         }
         Some(ids)
+    }
+
+    /// Central differences of the residuals over the model's given parameters
+    /// ([`ForwardModel::given_parameters`]); a parameter whose perturbed model cannot be
+    /// evaluated is left out (its column and covariance dropped).
+    fn given_sensitivity(&self, values: &[f64]) -> Option<GivenSensitivity> {
+        let given = self.model.given_parameters()?;
+        let m = self.n_residuals();
+        let mut columns = Vec::new();
+        let mut kept = Vec::new();
+        let (mut up, mut down) = (vec![0.0; m], vec![0.0; m]);
+        for (k, (plus, minus, step)) in given.perturbed.iter().enumerate() {
+            let eval = |model: &M, out: &mut [f64]| {
+                let p = BatchProblem {
+                    model,
+                    data: self.data,
+                    objective: self.objective,
+                    layout: self.layout.clone(),
+                };
+                let mut ws = p.workspace();
+                p.residuals(values, &mut ws, out)
+            };
+            if eval(plus, &mut up).is_ok() && eval(minus, &mut down).is_ok() {
+                columns.push(
+                    up.iter()
+                        .zip(&down)
+                        .map(|(a, b)| (a - b) / (2.0 * step))
+                        .collect::<Vec<f64>>(),
+                );
+                kept.push(k);
+            }
+        }
+        if kept.is_empty() {
+            return None;
+        }
+        Some(GivenSensitivity {
+            jacobian: nalgebra::DMatrix::from_fn(m, kept.len(), |i, c| columns[c][i]),
+            covariance: nalgebra::DMatrix::from_fn(kept.len(), kept.len(), |a, b| {
+                given.covariance[kept[a]][kept[b]]
+            }),
+        })
     }
 }
 

@@ -104,6 +104,13 @@ pub struct Uncertainty {
     pub correlation: Vec<Vec<f64>>,
     /// Condition number of the column-scaled Jacobian.
     pub condition_number: f64,
+    /// Parameters estimated elsewhere whose uncertainty the covariance includes
+    /// ([`LeastSquares::given_sensitivity`]; 0 when there are none).
+    pub given_parameters: usize,
+    /// With given parameters: each standard error from this fit's own data alone, as
+    /// if the given parameters were exact (natural units, model order); equal to
+    /// [`Uncertainty::stderr`] when there are none.
+    pub stderr_own_data: Vec<Option<f64>>,
     /// Flags.
     pub flags: Vec<Flag>,
 }
@@ -172,20 +179,35 @@ pub fn analyse<P: LeastSquares>(
     } else {
         f64::NAN
     };
-    let done = |stderr, ci95, correlation, condition_number, flags| Uncertainty {
+    let mut given_parameters = 0;
+    let mut stderr_own_data = vec![None; params.len()];
+    let done = |stderr: Vec<Option<f64>>,
+                ci95,
+                correlation,
+                condition_number,
+                given_parameters: usize,
+                own: Vec<Option<f64>>,
+                flags| Uncertainty {
         n_residuals: m,
         dof,
         residual_variance: if s2.is_finite() { s2 } else { 0.0 },
         t_quantile: if t.is_finite() { t } else { 0.0 },
         covariance: used,
-        stderr,
         ci95,
         correlation,
         condition_number,
+        given_parameters,
+        stderr_own_data: if given_parameters > 0 {
+            own
+        } else {
+            stderr.clone()
+        },
+        stderr,
         flags,
     };
     if p == 0 {
-        return Ok(done(stderr, ci95, correlation, 1.0, flags));
+        let own = stderr.clone();
+        return Ok(done(stderr, ci95, correlation, 1.0, 0, own, flags));
     }
     if m <= p {
         flags.push(Flag {
@@ -288,6 +310,28 @@ pub fn analyse<P: LeastSquares>(
             }
             _ => &bread * s2,
         };
+        // Two-step estimation: parameters fitted before on independent data move these
+        // estimates by d theta = -(J^T J)^-1 J^T S d psi (S = d r / d psi), so their
+        // covariance V adds G V G^T with G = (J^T J)^-1 J^T S (in the scaled
+        // coordinates: bread J_s^T S); no cross term, the data are independent.
+        if let Some(given) = problem.given_sensitivity(&fit.values) {
+            if given.jacobian.nrows() == m {
+                let g = &bread * scaled.transpose() * &given.jacobian;
+                let extra = &g * &given.covariance * g.transpose();
+                if extra.iter().all(|v| v.is_finite()) {
+                    for (a, &ka) in live.iter().enumerate() {
+                        let var = cov[(a, a)] / (norms[ka] * norms[ka]);
+                        if !undetermined[a] && var.is_finite() && var >= 0.0 {
+                            let k = free[ka];
+                            let d = params[k].transform.derivative(fit.theta[ka]).abs();
+                            stderr_own_data[k] = Some(d * var.sqrt());
+                        }
+                    }
+                    cov += extra;
+                    given_parameters = given.covariance.nrows();
+                }
+            }
+        }
         for a in 0..q {
             for b in 0..q {
                 cov[(a, b)] /= norms[live[a]] * norms[live[b]];
@@ -378,7 +422,15 @@ pub fn analyse<P: LeastSquares>(
             }
         }
     }
-    Ok(done(stderr, ci95, correlation, condition_number, flags))
+    Ok(done(
+        stderr,
+        ci95,
+        correlation,
+        condition_number,
+        given_parameters,
+        stderr_own_data,
+        flags,
+    ))
 }
 
 /// A number with 4 significant digits for messages.
@@ -480,7 +532,7 @@ pub fn f_quantile(p: f64, d1: usize, d2: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fit::lsq::Fitter;
+    use crate::fit::lsq::{Fitter, GivenSensitivity};
     use crate::fit::params::Parameter;
 
     #[test]
@@ -553,6 +605,75 @@ mod tests {
         assert!((u.correlation[0][1] - corr).abs() < 1e-6);
         assert_eq!(u.dof, 10);
         assert!(u.flags.is_empty(), "{:?}", u.flags);
+    }
+
+    #[test]
+    fn given_parameters_add_their_uncertainty_as_in_two_step_estimation() {
+        // y = c x + psi z with psi taken as given (psi0 = 0.5, variance v) from another
+        // fit: c^ = x'(y - psi0 z) / x'x, so d c^/d psi = -x'z / x'x and
+        // var(c^) = s^2 / x'x + (x'z / x'x)^2 v.
+        struct Given {
+            x: Vec<f64>,
+            z: Vec<f64>,
+            y: Vec<f64>,
+            psi_variance: f64,
+        }
+        impl LeastSquares for Given {
+            type Workspace = ();
+            fn n_residuals(&self) -> usize {
+                self.x.len()
+            }
+            fn workspace(&self) {}
+            fn residuals(&self, v: &[f64], _: &mut (), out: &mut [f64]) -> Result<(), String> {
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = v[0] * self.x[i] + 0.5 * self.z[i] - self.y[i];
+                }
+                Ok(())
+            }
+            fn given_sensitivity(&self, _: &[f64]) -> Option<GivenSensitivity> {
+                Some(GivenSensitivity {
+                    jacobian: DMatrix::from_fn(self.z.len(), 1, |i, _| self.z[i]),
+                    covariance: DMatrix::from_element(1, 1, self.psi_variance),
+                })
+            }
+        }
+        let x: Vec<f64> = (1..=10).map(|i| i as f64).collect();
+        let z: Vec<f64> = x.iter().map(|v| (0.7 * v).cos() + 0.3 * v).collect();
+        let noise = [0.2, -0.1, 0.3, -0.3, 0.1, 0.0, -0.2, 0.2, -0.1, 0.1];
+        let y: Vec<f64> = (0..10)
+            .map(|i| 1.5 * x[i] + 0.5 * z[i] + noise[i])
+            .collect();
+        let layout = ParameterLayout::new(vec![Parameter::new(
+            "c",
+            "-",
+            "",
+            Transform::Identity,
+            0.0,
+            (-1.0, 1.0),
+        )])
+        .unwrap();
+        let xx: f64 = x.iter().map(|v| v * v).sum();
+        let xz: f64 = x.iter().zip(&z).map(|(a, b)| a * b).sum();
+        for v in [0.0, 0.01, 0.3] {
+            let problem = Given {
+                x: x.clone(),
+                z: z.clone(),
+                y: y.clone(),
+                psi_variance: v,
+            };
+            let out = Fitter::default().fit(&problem, &layout, &[], None);
+            let u = analyse(&problem, &layout, out.best(), CovarianceKind::Classical).unwrap();
+            let s2 = out.best().ssr / 9.0;
+            let expected = (s2 / xx + (xz / xx).powi(2) * v).sqrt();
+            let se = u.stderr[0].unwrap();
+            assert!(
+                (se - expected).abs() < 1e-6 * expected,
+                "v {v}: {se} vs {expected}"
+            );
+            assert_eq!(u.given_parameters, 1);
+            let own = u.stderr_own_data[0].unwrap();
+            assert!((own - (s2 / xx).sqrt()).abs() < 1e-6 * own, "{own}");
+        }
     }
 
     #[test]
