@@ -151,6 +151,13 @@ pub struct FoundEffect {
     pub parameters: Vec<ParameterEstimate>,
     /// Every parameter of the final model of the group.
     pub model_parameters: Vec<ParameterEstimate>,
+    /// Names of the final model's free parameters, the rows and columns of
+    /// `model_correlation`.
+    #[serde(skip)]
+    pub model_correlation_names: Vec<String>,
+    /// Correlation matrix of the final model's free parameters.
+    #[serde(skip)]
+    pub model_correlation: Vec<Vec<f64>>,
     /// Identifiability flags of the final model.
     pub flags: Vec<Flag>,
     /// RMSE of the group before and after adding it [%].
@@ -435,7 +442,12 @@ fn run_stages<'a>(
         let Some(w) = winner else { break };
         let j = judged.swap_remove(w);
         let cand = j.fitted.expect("the winner was fitted");
-        let (model_parameters, flags) = cand.estimates()?;
+        let select::Estimates {
+            parameters: model_parameters,
+            flags,
+            correlation_names: model_correlation_names,
+            correlation: model_correlation,
+        } = cand.estimates()?;
         let names = new_parameters(&current.fit().parameters, &cand.fit().parameters);
         let comparison = records
             .iter()
@@ -454,6 +466,8 @@ fn run_stages<'a>(
                 .cloned()
                 .collect(),
             model_parameters,
+            model_correlation_names,
+            model_correlation,
             flags,
             rmse_before_pct: current.fit().rmse_pct,
             rmse_after_pct: cand.fit().rmse_pct,
@@ -551,16 +565,19 @@ fn verdict(
     }
 }
 
-/// A copy of `baseline` (an Austin fit) with the D5/D6 forms and values of the ore's
-/// final model, so the blend interaction uses them.
-fn austin_result(
-    baseline: &FitResult,
-    model: AustinModel,
-    params: &[ParameterEstimate],
-) -> FitResult {
+/// A copy of `baseline` (an Austin fit) with the D5/D6 forms, values and correlations
+/// of the ore's final model `found`, so the blend interaction uses them (and carries
+/// their uncertainty into its own).
+fn austin_result(baseline: &FitResult, model: AustinModel, found: &FoundEffect) -> FitResult {
     let mut r = baseline.clone();
     r.model = model;
-    r.parameters = params.to_vec();
+    r.parameters = found.model_parameters.clone();
+    r.correlation_names = found.model_correlation_names.clone();
+    r.correlation = found
+        .model_correlation
+        .iter()
+        .map(|row| row.iter().map(|&c| Some(c)).collect())
+        .collect();
     r
 }
 
@@ -661,7 +678,7 @@ pub fn diagnose(
                                 x.configure(&mut model);
                             }
                         }
-                        austin_result(fit, model, &f.model_parameters)
+                        austin_result(fit, model, f)
                     }
                 }
             };

@@ -150,8 +150,8 @@ pub trait Candidate<'a>: Send + Sync {
     /// Leave-one-time-out errors.
     fn heldout(&self, settings: &Settings) -> Result<Heldout, DiagnoseError>;
     /// Estimates with standard errors and 95 % intervals (cluster-robust, as `fit`),
-    /// and the identifiability flags.
-    fn estimates(&self) -> Result<(Vec<ParameterEstimate>, Vec<Flag>), DiagnoseError>;
+    /// the identifiability flags, and the correlations of the free parameters.
+    fn estimates(&self) -> Result<Estimates, DiagnoseError>;
     /// The same model refitted from `starts` (natural values by parameter name; missing
     /// names keep this fit's values), if that ends lower than this fit.
     fn improved_from(
@@ -159,6 +159,19 @@ pub trait Candidate<'a>: Send + Sync {
         starts: &[Vec<(String, f64)>],
         settings: &Settings,
     ) -> Result<Option<Box<dyn Candidate<'a> + 'a>>, DiagnoseError>;
+}
+
+/// The estimates of a fitted candidate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimates {
+    /// Every parameter, model order, with standard errors and 95 % intervals.
+    pub parameters: Vec<ParameterEstimate>,
+    /// Identifiability and quality flags.
+    pub flags: Vec<Flag>,
+    /// Names of the free parameters, the rows and columns of `correlation`.
+    pub correlation_names: Vec<String>,
+    /// Correlation matrix of the free parameters.
+    pub correlation: Vec<Vec<f64>>,
 }
 
 /// What the next effect is added to (see the module docs).
@@ -250,7 +263,7 @@ impl<'a, M: ForwardModel + Send + Clone + 'a> Candidate<'a> for Fitted<'a, M> {
         )
     }
 
-    fn estimates(&self) -> Result<(Vec<ParameterEstimate>, Vec<Flag>), DiagnoseError> {
+    fn estimates(&self) -> Result<Estimates, DiagnoseError> {
         let problem = BatchProblem::new(&self.model, self.data, self.objective)
             .map_err(DiagnoseError::Fit)?;
         let unc = uncertainty::analyse(&problem, &self.layout, &self.best, CovarianceKind::Auto)
@@ -272,7 +285,18 @@ impl<'a, M: ForwardModel + Send + Clone + 'a> Candidate<'a> for Fitted<'a, M> {
                 fixed: p.fixed,
             })
             .collect();
-        Ok((estimates, flags))
+        let params = self.layout.parameters();
+        Ok(Estimates {
+            parameters: estimates,
+            flags,
+            correlation_names: self
+                .layout
+                .free()
+                .iter()
+                .map(|&k| params[k].name.clone())
+                .collect(),
+            correlation: unc.correlation,
+        })
     }
 }
 
