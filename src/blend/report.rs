@@ -270,7 +270,7 @@ pub fn write_report(
     if let Some(c) = study.chosen {
         let _ = writeln!(
             md,
-            "| parameter | value | standard error | of which the blend tests alone | 95 % interval |\n|---|---|---|---|---|"
+            "| parameter | value | standard error | from the blend tests alone | 95 % interval |\n|---|---|---|---|---|"
         );
         for p in &study.fits[c].parameters {
             let _ = writeln!(

@@ -25,8 +25,10 @@ use super::particles::{Body, Particles};
 use super::vec3::Vec3;
 use rayon::prelude::*;
 
-/// Balls per chunk of the parallel loops.
-pub const CHUNK: usize = 512;
+/// Balls per chunk of the parallel loops. 256 balances two threads better than 512
+/// (12-14 % faster on the 39 kg case with 2 threads, measured A/B back to back; equal on
+/// one thread): the wall work sits in the chunks near the shell.
+pub const CHUNK: usize = 256;
 
 /// Most neighbours one ball may have within its cut-off (a 38 mm ball among 19 mm
 /// balls with a quarter-diameter skin has under 100).
