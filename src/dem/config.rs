@@ -915,7 +915,7 @@ impl DemCase {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     pub(crate) const THESIS: &str = r#"

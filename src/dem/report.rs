@@ -190,46 +190,27 @@ fn charge_chart(geometry: &DrumGeometry, output: &RunOutput) -> LineChart {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dem::config::tests::THESIS;
     use crate::dem::config::DemCase;
     use crate::dem::events::NoEvents;
     use crate::dem::run::{run_case, NoProgress};
 
     #[test]
     fn a_run_draws_three_pictures_in_two_formats() {
-        let case = DemCase::from_toml_str(
-            r#"
-[drum]
-diameter_m = 0.12
-length_m = 0.03
-lifters = 4
-lifter_height_m = 0.005
-lifter_width_m = 0.008
-[balls]
-diameter_m = 0.008
-density = 7800.0
-youngs_modulus = 2.08e11
-poisson = 0.3
-count = 120
-[wall]
-density = 7800.0
-youngs_modulus = 2.08e11
-poisson = 0.3
-[contact]
-restitution_ball_ball = 0.75
-restitution_ball_wall = 0.45
-friction_ball_ball = 0.5
-friction_ball_wall = 0.65
-rolling_ball_ball = 0.02
-rolling_ball_wall = 0.01
-[run]
-speed_fraction_critical = 0.75
-settle_s = 0.1
-warmup_revolutions = 0.2
-revolutions = 0.3
-shear_modulus_scale = 1e-3
-"#,
-        )
-        .unwrap();
+        // the thesis rig's materials in a small drum with 4 lifters and 120 balls
+        let text = THESIS
+            .replace(
+                "diameter_m = 0.35\nlength_m = 0.355",
+                "diameter_m = 0.12\nlength_m = 0.03\nlifters = 4\nlifter_height_m = 0.005\nlifter_width_m = 0.008",
+            )
+            .replace("diameter_m = 0.01215", "diameter_m = 0.008")
+            .replace("mass_kg = 39.0", "count = 120")
+            .replace(
+                "speed_fraction_critical = 0.75",
+                "speed_fraction_critical = 0.75\nsettle_s = 0.1\nwarmup_revolutions = 0.2\nrevolutions = 0.3",
+            );
+        assert!(text.contains("count = 120") && text.contains("lifters = 4"));
+        let case = DemCase::from_toml_str(&text).unwrap();
         let out = run_case(&case, &mut NoProgress, &mut NoEvents).unwrap();
         assert_eq!(out.snapshot.balls.len(), 120);
         assert!(out.snapshot.tip_speed_m_s > 0.0);
