@@ -672,6 +672,17 @@ mod cli {
         c
     }
 
+    /// The study of the true parameters with 2.5 % sieving noise (seed 4), written into
+    /// `dir/syn`.
+    fn noisy_truth_study(dir: &Path) -> PathBuf {
+        write_study(
+            dir,
+            "syn",
+            &study(TRUTH.to_vec(), SievingNoise::default()),
+            4,
+        )
+    }
+
     fn json_of(args: &[&str]) -> serde_json::Value {
         let out = grindkin().args(args).output().unwrap();
         assert!(
@@ -685,12 +696,7 @@ mod cli {
     #[test]
     fn json_has_the_documented_shape() {
         let tmp = tempfile::tempdir().unwrap();
-        let dir = write_study(
-            tmp.path(),
-            "syn",
-            &study(TRUTH.to_vec(), SievingNoise::default()),
-            4,
-        );
+        let dir = noisy_truth_study(tmp.path());
         let v = json_of(&[
             "fit",
             dir.to_str().unwrap(),
@@ -741,12 +747,7 @@ mod cli {
     #[test]
     fn one_size_method_and_power_law_options() {
         let tmp = tempfile::tempdir().unwrap();
-        let dir = write_study(
-            tmp.path(),
-            "syn",
-            &study(TRUTH.to_vec(), SievingNoise::default()),
-            4,
-        );
+        let dir = noisy_truth_study(tmp.path());
         let v = json_of(&[
             "fit",
             dir.to_str().unwrap(),
@@ -779,12 +780,7 @@ mod cli {
     #[test]
     fn out_writes_a_model_predict_can_use_and_is_never_clobbered() {
         let tmp = tempfile::tempdir().unwrap();
-        let dir = write_study(
-            tmp.path(),
-            "syn",
-            &study(TRUTH.to_vec(), SievingNoise::default()),
-            4,
-        );
+        let dir = noisy_truth_study(tmp.path());
         let out = tmp.path().join("params.toml");
         grindkin()
             .args(["fit", dir.to_str().unwrap(), "--out", out.to_str().unwrap()])
@@ -819,12 +815,7 @@ mod cli {
     #[test]
     fn report_folder_holds_the_plots_and_a_summary_linking_them() {
         let tmp = tempfile::tempdir().unwrap();
-        let dir = write_study(
-            tmp.path(),
-            "syn",
-            &study(TRUTH.to_vec(), SievingNoise::default()),
-            4,
-        );
+        let dir = noisy_truth_study(tmp.path());
         let report = tmp.path().join("report");
         grindkin()
             .args([
@@ -872,12 +863,7 @@ mod cli {
     #[test]
     fn weights_from_the_command_line_and_their_errors() {
         let tmp = tempfile::tempdir().unwrap();
-        let dir = write_study(
-            tmp.path(),
-            "syn",
-            &study(TRUTH.to_vec(), SievingNoise::default()),
-            4,
-        );
+        let dir = noisy_truth_study(tmp.path());
         let d = dir.to_str().unwrap();
         let all = json_of(&["fit", d, "--json"]);
         let dropped = json_of(&["fit", d, "--json", "--weight", "pan=0,0.075=0,0.106=0"]);
