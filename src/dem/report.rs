@@ -20,8 +20,11 @@ const SPEED_CLASSES: [(f64, &str); 4] = [
     (f64::INFINITY, "> 1.5 ωR"),
 ];
 
-/// Writes `torque`, `charge_profile` and `charge` (`.png` and `.svg`) into `dir` and
-/// returns their paths.
+/// File stems of the pictures [`write_plots`] writes, each as `.png` and `.svg`.
+pub const PLOT_STEMS: [&str; 3] = ["torque", "charge_profile", "charge"];
+
+/// Writes the pictures of [`PLOT_STEMS`] (`.png` and `.svg`) into `dir` and returns
+/// their paths.
 pub fn write_plots(
     geometry: &DrumGeometry,
     output: &RunOutput,
@@ -29,11 +32,12 @@ pub fn write_plots(
     overwrite: Overwrite,
 ) -> Result<Vec<PathBuf>, PlotError> {
     let mut written = Vec::new();
-    for (name, chart) in [
-        ("torque", torque_chart(output)),
-        ("charge_profile", profile_chart(output)),
-        ("charge", charge_chart(geometry, output)),
-    ] {
+    let charts = [
+        torque_chart(output),
+        profile_chart(output),
+        charge_chart(geometry, output),
+    ];
+    for (name, chart) in PLOT_STEMS.iter().zip(charts) {
         written.extend(chart.save(&dir.join(name), overwrite)?);
     }
     Ok(written)

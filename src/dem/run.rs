@@ -476,19 +476,24 @@ pub fn run_prepared(
     let max_warm_steps =
         (case.max_warmup_revolutions.max(case.warmup_revolutions) * steps_per_rev).round() as u64;
     observer.phase_started(Phase::Warmup, warm_steps as f64 * dt);
-    let mut done = 0u64;
-    while done < warm_steps {
-        do_step(
-            &mut world,
+    // one warm-up step, counted in `done`; returns its drive torque
+    let mut warm_step = |world: &mut DemWorld, done: &mut u64| -> Result<f64, RunError> {
+        let r = do_step(
+            world,
             Phase::Warmup,
             &mut NoEvents,
             rotation_start_step,
             &mut samples,
         )?;
-        done += 1;
+        *done += 1;
         if done.is_multiple_of(200) {
-            observer.progress(Phase::Warmup, done as f64 * dt);
+            observer.progress(Phase::Warmup, *done as f64 * dt);
         }
+        Ok(r.drive_torque_nm)
+    };
+    let mut done = 0u64;
+    while done < warm_steps {
+        warm_step(&mut world, &mut done)?;
     }
     let mut steady = None;
     if let Some(tol) = case.steady_state_tolerance {
@@ -498,18 +503,7 @@ pub fn run_prepared(
         while done + rev <= max_warm_steps {
             let mut s = TorqueStats::default();
             for _ in 0..rev {
-                let r = do_step(
-                    &mut world,
-                    Phase::Warmup,
-                    &mut NoEvents,
-                    rotation_start_step,
-                    &mut samples,
-                )?;
-                s.push(r.drive_torque_nm);
-                done += 1;
-                if done.is_multiple_of(200) {
-                    observer.progress(Phase::Warmup, done as f64 * dt);
-                }
+                s.push(warm_step(&mut world, &mut done)?);
             }
             let m = s.mean_nm();
             if let Some(p) = prev {

@@ -21,7 +21,7 @@ use anyhow::{bail, Context};
 use clap::Subcommand;
 use grindkin::dem::config::DemCase;
 use grindkin::dem::events::NoEvents;
-use grindkin::dem::report::write_plots;
+use grindkin::dem::report::{write_plots, PLOT_STEMS};
 use grindkin::dem::run::{run_case, Phase, RunObserver};
 use grindkin::io::atomic::{prepare_report_dir, write_atomic, Overwrite};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -98,19 +98,13 @@ fn cpu_time_s() -> Option<f64> {
     Some((ut + st) / 100.0)
 }
 
-/// The files a run writes.
-const OUTPUTS: [&str; 11] = [
+/// The data files a run writes (the pictures are [`PLOT_STEMS`]).
+const DATA_OUTPUTS: [&str; 5] = [
     "summary.json",
     "timeseries.csv",
     "charge_profile.csv",
     "case.json",
     "snapshot.csv",
-    "torque.png",
-    "torque.svg",
-    "charge_profile.png",
-    "charge_profile.svg",
-    "charge.png",
-    "charge.svg",
 ];
 
 /// Writes one output file of the run through a temporary file and a rename.
@@ -130,7 +124,10 @@ fn run_one(
         std::fs::read_to_string(config).with_context(|| format!("reading {}", config.display()))?;
     let case = DemCase::from_toml_str(&text).with_context(|| format!("in {}", config.display()))?;
     // refuse before spending the run's time if an output would replace the input
-    for name in OUTPUTS {
+    let pictures = PLOT_STEMS
+        .iter()
+        .flat_map(|stem| ["png", "svg"].map(|ext| format!("{stem}.{ext}")));
+    for name in DATA_OUTPUTS.map(String::from).into_iter().chain(pictures) {
         if let (Ok(a), Ok(b)) = (out.join(name).canonicalize(), config.canonicalize()) {
             if a == b {
                 bail!(
