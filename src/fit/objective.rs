@@ -253,6 +253,22 @@ impl<'a, M: ForwardModel> BatchProblem<'a, M> {
         })
     }
 
+    /// The residuals of `model` (this problem's, or a variant of it) at `values`.
+    fn residuals_of(
+        &self,
+        model: &M,
+        values: &[f64],
+        ws: &mut M::Workspace,
+        predictions: &mut Predictions,
+        out: &mut [f64],
+    ) -> Result<(), String> {
+        model
+            .predict(values, self.data, ws, predictions)
+            .map_err(|e| e.to_string())?;
+        residuals_into(&self.objective, &self.layout, self.data, predictions, out);
+        Ok(())
+    }
+
     /// Predictions at natural values `values` (all parameters).
     pub fn predict(&self, values: &[f64]) -> Result<Predictions, String> {
         let mut ws = self.model.workspace(self.data);
@@ -288,11 +304,7 @@ impl<M: ForwardModel> LeastSquares for BatchProblem<'_, M> {
         out: &mut [f64],
     ) -> Result<(), String> {
         let (ws, predictions) = workspace;
-        self.model
-            .predict(values, self.data, ws, predictions)
-            .map_err(|e| e.to_string())?;
-        residuals_into(&self.objective, &self.layout, self.data, predictions, out);
-        Ok(())
+        self.residuals_of(self.model, values, ws, predictions, out)
     }
 
     /// One group per sieve analysis (test and time): its screens share the sample's
@@ -321,17 +333,12 @@ impl<M: ForwardModel> LeastSquares for BatchProblem<'_, M> {
         let mut columns = Vec::new();
         let mut kept = Vec::new();
         let (mut up, mut down) = (vec![0.0; m], vec![0.0; m]);
+        let mut predictions = Predictions::for_data(self.data);
+        let mut eval = |model: &M, out: &mut [f64]| {
+            let mut ws = model.workspace(self.data);
+            self.residuals_of(model, values, &mut ws, &mut predictions, out)
+        };
         for (k, (plus, minus, step)) in given.perturbed.iter().enumerate() {
-            let eval = |model: &M, out: &mut [f64]| {
-                let p = BatchProblem {
-                    model,
-                    data: self.data,
-                    objective: self.objective,
-                    layout: self.layout.clone(),
-                };
-                let mut ws = p.workspace();
-                p.residuals(values, &mut ws, out)
-            };
             if eval(plus, &mut up).is_ok() && eval(minus, &mut down).is_ok() {
                 columns.push(
                     up.iter()

@@ -181,33 +181,33 @@ pub fn analyse<P: LeastSquares>(
     };
     let mut given_parameters = 0;
     let mut stderr_own_data = vec![None; params.len()];
-    let done = |stderr: Vec<Option<f64>>,
+    let done =
+        |stderr, stderr_own_data, ci95, correlation, condition_number, given_parameters, flags| {
+            Uncertainty {
+                n_residuals: m,
+                dof,
+                residual_variance: if s2.is_finite() { s2 } else { 0.0 },
+                t_quantile: if t.is_finite() { t } else { 0.0 },
+                covariance: used,
+                stderr,
+                stderr_own_data,
                 ci95,
                 correlation,
                 condition_number,
-                given_parameters: usize,
-                own: Vec<Option<f64>>,
-                flags| Uncertainty {
-        n_residuals: m,
-        dof,
-        residual_variance: if s2.is_finite() { s2 } else { 0.0 },
-        t_quantile: if t.is_finite() { t } else { 0.0 },
-        covariance: used,
-        ci95,
-        correlation,
-        condition_number,
-        given_parameters,
-        stderr_own_data: if given_parameters > 0 {
-            own
-        } else {
-            stderr.clone()
-        },
-        stderr,
-        flags,
-    };
+                given_parameters,
+                flags,
+            }
+        };
     if p == 0 {
-        let own = stderr.clone();
-        return Ok(done(stderr, ci95, correlation, 1.0, 0, own, flags));
+        return Ok(done(
+            stderr,
+            stderr_own_data,
+            ci95,
+            correlation,
+            1.0,
+            0,
+            flags,
+        ));
     }
     if m <= p {
         flags.push(Flag {
@@ -314,19 +314,14 @@ pub fn analyse<P: LeastSquares>(
         // estimates by d theta = -(J^T J)^-1 J^T S d psi (S = d r / d psi), so their
         // covariance V adds G V G^T with G = (J^T J)^-1 J^T S (in the scaled
         // coordinates: bread J_s^T S); no cross term, the data are independent.
+        // The variances from this fit's own data, kept before the given parameters'
+        // share is added.
+        let mut own_variance = cov.diagonal();
         if let Some(given) = problem.given_sensitivity(&fit.values) {
             if given.jacobian.nrows() == m {
                 let g = &bread * scaled.transpose() * &given.jacobian;
                 let extra = &g * &given.covariance * g.transpose();
                 if extra.iter().all(|v| v.is_finite()) {
-                    for (a, &ka) in live.iter().enumerate() {
-                        let var = cov[(a, a)] / (norms[ka] * norms[ka]);
-                        if !undetermined[a] && var.is_finite() && var >= 0.0 {
-                            let k = free[ka];
-                            let d = params[k].transform.derivative(fit.theta[ka]).abs();
-                            stderr_own_data[k] = Some(d * var.sqrt());
-                        }
-                    }
                     cov += extra;
                     given_parameters = given.covariance.nrows();
                 }
@@ -336,6 +331,7 @@ pub fn analyse<P: LeastSquares>(
             for b in 0..q {
                 cov[(a, b)] /= norms[live[a]] * norms[live[b]];
             }
+            own_variance[a] /= norms[live[a]] * norms[live[a]];
         }
         for (a, &ka) in live.iter().enumerate() {
             for (b, &kb) in live.iter().enumerate() {
@@ -347,18 +343,19 @@ pub fn analyse<P: LeastSquares>(
                 };
             }
         }
+        // a determined standard error in internal coordinates from its variance
+        let se_of = |a: usize, var: f64| {
+            (!undetermined[a] && var.is_finite() && var >= 0.0 && var.sqrt() <= UNDETERMINED_SE)
+                .then(|| var.sqrt())
+        };
         for (a, &ka) in live.iter().enumerate() {
             let k = free[ka];
-            let var = cov[(a, a)];
-            if undetermined[a] || !(var.is_finite() && var >= 0.0) {
-                continue;
-            }
-            let se_theta = var.sqrt();
-            if se_theta > UNDETERMINED_SE {
-                continue;
-            }
             let tr = params[k].transform;
             let th = fit.theta[ka];
+            stderr_own_data[k] = se_of(a, own_variance[a]).map(|se| tr.derivative(th).abs() * se);
+            let Some(se_theta) = se_of(a, cov[(a, a)]) else {
+                continue;
+            };
             stderr[k] = Some(tr.derivative(th).abs() * se_theta);
             let (lo, hi) = (
                 tr.to_natural(th - t * se_theta),
@@ -424,11 +421,11 @@ pub fn analyse<P: LeastSquares>(
     }
     Ok(done(
         stderr,
+        stderr_own_data,
         ci95,
         correlation,
         condition_number,
         given_parameters,
-        stderr_own_data,
         flags,
     ))
 }
