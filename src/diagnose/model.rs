@@ -188,6 +188,15 @@ impl ForwardModel for EffectModel<'_> {
         Ok(())
     }
 
+    fn n_penalties(&self, data: &FitData) -> usize {
+        self.base.n_penalties(data)
+    }
+
+    fn penalties(&self, values: &[f64], data: &FitData, out: &mut [f64]) {
+        let n_base = self.base.parameters(data).len();
+        self.base.penalties(&values[..n_base], data, out);
+    }
+
     fn identifiability(&self, values: &[f64], data: &FitData) -> Vec<Flag> {
         let n_base = self.base.parameters(data).len();
         let mut flags = self.base.identifiability(&values[..n_base], data);

@@ -42,8 +42,10 @@ use crate::blend::fit::{BlendData, InteractionForm, InteractionModel};
 use crate::diagnose::effect::{Effect, Scope};
 use crate::diagnose::error::DiagnoseError;
 use crate::diagnose::model::EffectModel;
+use crate::fit::crossval::leave_one_time_out;
+pub use crate::fit::crossval::Heldout;
 use crate::fit::data::FitData;
-use crate::fit::lsq::{evaluate, Fitter, LeastSquares, LmSettings, LocalFit};
+use crate::fit::lsq::{Fitter, LeastSquares, LmSettings, LocalFit};
 use crate::fit::model::SelectionForm;
 use crate::fit::model::{ForwardModel, Predictions};
 use crate::fit::objective::{passing_rmse_pct, BatchProblem, Objective};
@@ -129,18 +131,6 @@ impl ModelFit {
     pub fn residual_variance(&self) -> f64 {
         self.ssr / (self.n_residuals.saturating_sub(self.n_free)).max(1) as f64
     }
-}
-
-/// Leave-one-time-out prediction errors of a model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Heldout {
-    /// Sum of squared residuals of every analysis predicted by the model fitted without
-    /// the analyses of its grinding time.
-    pub ssr: f64,
-    /// RMSE of cumulative % passing of those predictions [%].
-    pub rmse_pct: f64,
-    /// Folds (grinding times held out).
-    pub folds: usize,
 }
 
 /// A fitted extension of a stage's model (or the stage's current model itself).
@@ -350,53 +340,8 @@ pub fn fit_candidate<'a, M: ForwardModel + Send + Clone + 'a>(
     }))
 }
 
-/// Number of cumulative-passing sites of test `k` (sieves of nonzero weight below the
-/// feed, at every time), as in [`passing_rmse_pct`].
-fn passing_sites(data: &FitData, k: usize) -> usize {
-    let t = &data.tests[k];
-    let n_sieves = data.classes(k).n_sieves();
-    t.n_times()
-        * (t.first_class..n_sieves)
-            .filter(|&s| t.weights[s] > 0.0)
-            .count()
-}
-
-/// `data` split at grinding time `time`: the training data without the analyses at that
-/// time (a test with no other time keeps it), and the held-out data with only them (a
-/// test without that time keeps its first analysis at weight 0). Every test stays, so
-/// models that pair tests with their own structure (blend targets) apply unchanged.
-fn split_at_time(data: &FitData, time: f64) -> (FitData, FitData) {
-    let mut train = data.clone();
-    let mut held = data.clone();
-    for (tr, he) in train.tests.iter_mut().zip(held.tests.iter_mut()) {
-        let at = tr.times_min.iter().position(|&t| t == time);
-        let held_out = match at {
-            Some(l) if tr.n_times() > 1 => {
-                tr.times_min.remove(l);
-                tr.observed.remove(l);
-                tr.closure.remove(l);
-                true
-            }
-            _ => false,
-        };
-        let keep = at.unwrap_or(0);
-        he.times_min = vec![he.times_min[keep]];
-        he.observed = vec![he.observed[keep].clone()];
-        he.closure = vec![he.closure[keep]];
-        if !held_out {
-            he.weights.iter_mut().for_each(|w| *w = 0.0);
-        }
-    }
-    (train, held)
-}
-
-/// Leave-one-time-out errors of `model` on `data`: the analyses of each grinding time
-/// are held out in turn (of every test at once), the model is refitted on the other
-/// times from `values`, and the held-out analyses' residuals are summed. Holding out
-/// times keeps every feed size in the training data, so an effect of the D5 or D6 form
-/// is judged on interpolation in time rather than on extrapolation to a feed size its
-/// bend was never fitted to (with three or four feed sizes, leaving out the coarsest
-/// makes the coarse-size maximum unidentified and any prediction of that feed wild).
+/// Leave-one-time-out errors of `model` on `data` ([`crate::fit::crossval`]), with the
+/// settings' objective and local solver.
 pub fn heldout<M: ForwardModel>(
     model: &M,
     data: &FitData,
@@ -404,56 +349,8 @@ pub fn heldout<M: ForwardModel>(
     values: &[f64],
     settings: &Settings,
 ) -> Result<Heldout, DiagnoseError> {
-    let fitter = Fitter {
-        lm: settings.lm,
-        spread_starts: 0,
-        parallel: false,
-    };
-    let mut ssr = 0.0;
-    let mut squares = 0.0;
-    let mut count = 0usize;
-    let mut folds = 0;
-    for time in data.distinct_times_min() {
-        let (train, held) = split_at_time(data, time);
-        let Ok(problem) = BatchProblem::new(model, &train, settings.objective) else {
-            continue;
-        };
-        let Ok(held_problem) = BatchProblem::new(model, &held, settings.objective) else {
-            continue;
-        };
-        let fold = fitter.fit(&problem, layout, &[values.to_vec()], None);
-        let best = fold.best();
-        let fold_values = if best.ssr.is_finite() {
-            best.values.clone()
-        } else {
-            values.to_vec()
-        };
-        let mut ws = held_problem.workspace();
-        let mut r = vec![0.0; held_problem.n_residuals()];
-        evaluate(&held_problem, &fold_values, &mut ws, &mut r).map_err(DiagnoseError::Fit)?;
-        ssr += r.iter().map(|x| x * x).sum::<f64>();
-        let predictions = held_problem
-            .predict(&fold_values)
-            .map_err(DiagnoseError::Fit)?;
-        let (_, per_test) = passing_rmse_pct(&held, &predictions);
-        for (k, e) in per_test.iter().enumerate() {
-            if let Some(e) = e {
-                let n = passing_sites(&held, k);
-                squares += e * e * n as f64;
-                count += n;
-            }
-        }
-        folds += 1;
-    }
-    Ok(Heldout {
-        ssr,
-        rmse_pct: if count > 0 {
-            (squares / count as f64).sqrt()
-        } else {
-            f64::NAN
-        },
-        folds,
-    })
+    leave_one_time_out(model, data, layout, values, settings.objective, settings.lm)
+        .map_err(DiagnoseError::Fit)
 }
 
 /// The out-of-sample score of a model: [`aicc`] of its leave-one-time-out sum of
@@ -582,6 +479,21 @@ pub fn extend_ore<'a>(
             is_new[k] = current[i].fixed && !p.fixed;
         }
     }
+    // A free-form selection function (D23) starts at the current rates of the reference
+    // classes: the nested point, not a spread.
+    let to_free = matches!(extended.base.selection, SelectionForm::Free { .. })
+        && !matches!(model.base.selection, SelectionForm::Free { .. });
+    if to_free {
+        let n_base = model.base.parameters(data).len();
+        let rates = model
+            .base
+            .rates(&values[..n_base], &data.reference)
+            .map_err(|e| DiagnoseError::Fit(e.to_string()))?;
+        for k in 0..extended.base.n_selection() {
+            start[k] = rates[k].clamp(1e-8, 1e2);
+            is_new[k] = false;
+        }
+    }
     // Spread only the new parameters: the others keep the current optimum.
     let spread_layout = ParameterLayout::new(
         params
@@ -619,17 +531,21 @@ pub fn extend_ore<'a>(
     // Every parameter spread: the current optimum may sit in a corner the extension does
     // not want (e.g. a baseline D6 with phi at 1 and gamma = beta, compromising with a
     // strength distribution).
-    let full_layout = ParameterLayout::new(params.clone()).map_err(DiagnoseError::Fit)?;
-    starts.extend(full_layout.spread_starts(settings.full_starts, 0));
+    if !to_free {
+        let full_layout = ParameterLayout::new(params.clone()).map_err(DiagnoseError::Fit)?;
+        starts.extend(full_layout.spread_starts(settings.full_starts, 0));
+    }
     // A new D5 form starts from `grindkin fit`'s own fit of that form too (from the
     // one-size estimates): the current optimum of the power law can be far from it, bent
     // to compromise with a rate maximum.
-    if extended.base.selection != model.base.selection {
+    let d5_choice = match extended.base.selection {
+        SelectionForm::PowerLaw => Some(SelectionChoice::PowerLaw),
+        SelectionForm::Full => Some(SelectionChoice::Full),
+        SelectionForm::Free { .. } => None,
+    };
+    if let (true, Some(choice)) = (extended.base.selection != model.base.selection, d5_choice) {
         let options = FitOptions {
-            selection: match extended.base.selection {
-                SelectionForm::PowerLaw => SelectionChoice::PowerLaw,
-                SelectionForm::Full => SelectionChoice::Full,
-            },
+            selection: choice,
             fit_delta: extended.base.fit_delta,
             convention: extended.base.convention,
             objective: settings.objective,

@@ -19,6 +19,7 @@
 //!   and objective into a least-squares problem.
 //! - [`lsq`]: the solver, Levenberg-Marquardt with multi-start ([`Fitter`]), never
 //!   letting a failed evaluation through as NaN.
+//! - [`crossval`]: leave-one-time-out prediction errors ([`Heldout`]).
 //! - [`global`]: an optional global search phase before LM ([`GlobalSearch`]: argmin's
 //!   particle swarm or Nelder-Mead from many starts, run through argmin's `Executor`),
 //!   for objectives with false valleys that every multi-start point falls into.
@@ -29,6 +30,7 @@
 //! - [`workflow`]: the two methods behind `grindkin fit` ([`fit_dataset`]).
 //! - [`report`]: JSON, `params.toml` metadata, plots and the markdown summary.
 
+pub mod crossval;
 pub mod data;
 pub mod global;
 pub mod lsq;
@@ -40,6 +42,7 @@ pub mod report;
 pub mod uncertainty;
 pub mod workflow;
 
+pub use crossval::{leave_one_time_out, Heldout};
 pub use data::{FitData, FitError, FitTest, ScreenWeights};
 pub use global::{GlobalMethod, GlobalReport, GlobalSearch};
 pub use lsq::{

@@ -13,7 +13,8 @@
 //! fallback, to [`crate::pbm::Accuracy::Fitting`]).
 //!
 //! [`AustinModel`] is the standard model: D1 with Austin's selection function D5 (or its
-//! pure power law) and breakage function D6 (normalisable, or with delta).
+//! pure power law, or a free-form rate per class held smooth by a roughness penalty, D23)
+//! and breakage function D6 (normalisable, or with delta).
 
 use crate::error::{ModelError, SolveError};
 use crate::fit::data::FitData;
@@ -102,6 +103,16 @@ pub trait ForwardModel: Sync {
         out: &mut Predictions,
     ) -> Result<(), SolveError>;
 
+    /// Number of penalty residuals the model adds to the data's (a roughness penalty or
+    /// prior, e.g. D23's smoothness of a free-form selection function). Default: none.
+    fn n_penalties(&self, _data: &FitData) -> usize {
+        0
+    }
+
+    /// Writes the [`ForwardModel::n_penalties`] penalty residuals at `values` into `out`
+    /// (in the objective's units: they are added to its sum of squares).
+    fn penalties(&self, _values: &[f64], _data: &FitData, _out: &mut [f64]) {}
+
     /// Model-specific identifiability warnings at `values` (e.g. the D5 maximum outside
     /// the sizes the data cover). Generic ones (correlations, singular Jacobian) are
     /// added by [`crate::fit::uncertainty`].
@@ -135,22 +146,54 @@ pub struct GivenParameters<M> {
     pub covariance: Vec<Vec<f64>>,
 }
 
-/// Which form of D5 is fitted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
+/// Which form of the selection function is fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SelectionForm {
     /// `S = a x^alpha`: normal breakage only.
     PowerLaw,
     /// The full D5 with its coarse-size maximum (`mu`, `Lambda`).
     #[default]
     Full,
+    /// A free-form rate `S_k` [1/min] for every class of the reference sieve series but
+    /// the pan (`classes` of them), held smooth in `ln S` against `ln x` by D23's
+    /// roughness penalty ([`AustinModel::smoothness`]): "the rates do not follow D5".
+    Free {
+        /// Number of free rates (reference classes without the pan).
+        classes: usize,
+    },
 }
 
-/// D1 with Austin's D5 selection and D6 breakage functions.
+impl SelectionForm {
+    /// The free form on the reference series of `data`.
+    pub fn free_for(data: &FitData) -> Self {
+        SelectionForm::Free {
+            classes: data.reference.n_classes() - 1,
+        }
+    }
+
+    /// Short name: `power_law`, `full` or `free`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SelectionForm::PowerLaw => "power_law",
+            SelectionForm::Full => "full",
+            SelectionForm::Free { .. } => "free",
+        }
+    }
+}
+
+impl serde::Serialize for SelectionForm {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+/// D1 with Austin's D5 selection (or a free-form one, D23) and D6 breakage functions.
 ///
 /// Parameters, in order: `a` [1/min], `alpha` [-], then for [`SelectionForm::Full`] `mu`
-/// [mm] and `lambda` [-], then `phi` [-], `gamma` [-], `beta` [-], `delta` [-] (`delta`
-/// fixed at 0 unless `fit_delta`). Bounds, enforced by the transforms: `a > 0` (log);
+/// [mm] and `lambda` [-] (for [`SelectionForm::Free`] instead of all four: `S1`..`Sn`
+/// [1/min], the rates of the reference classes coarsest first, bounded to 1e-9..1e3), then
+/// `phi` [-], `gamma` [-], `beta` [-], `delta` [-] (`delta` fixed at 0 unless
+/// `fit_delta`). Bounds, enforced by the transforms: `a > 0` (log);
 /// `0.001 < alpha < 30`, `0.01 < lambda < 60`, `0.01 < gamma < 20`, `0.05 < beta < 40`
 /// (log-logistic: positive, and wide enough that only a degenerate fit reaches them,
 /// which is then flagged); `0 < phi < 1` (logistic); `mu` within a decade beyond the sieve
@@ -165,6 +208,10 @@ pub struct AustinModel {
     pub convention: SizeConvention,
     /// Fit the non-normalisability `delta` of D6 (otherwise fixed at 0).
     pub fit_delta: bool,
+    /// Weight `w` of D23's roughness penalty on a free-form selection function [-]: the
+    /// penalty residuals' sum of squares is `w` times the integral of `(d2 ln S / d ln
+    /// x^2)^2` over `ln x`, added to the objective's. Unused by the D5 forms.
+    pub smoothness: f64,
 }
 
 impl Default for AustinModel {
@@ -173,6 +220,7 @@ impl Default for AustinModel {
             selection: SelectionForm::Full,
             convention: SizeConvention::UpperSize,
             fit_delta: false,
+            smoothness: 0.0,
         }
     }
 }
@@ -212,13 +260,17 @@ struct Geometry {
     ratio_index: Vec<usize>,
     /// `ln(s_j / s_ref)` of every parent class (for `Phi_j`).
     ln_parent: Vec<f64>,
+    /// Per class but the pan: where its size falls among the free-form knots (the
+    /// reference classes, D23), as `(k, w)` with `ln S = (1 - w) ln S_k + w ln S_{k+1}`
+    /// (`w` outside [0, 1] extrapolates the end segment; exact knots have `w = 0`).
+    knot: Vec<(usize, f64)>,
 }
 
 impl Geometry {
     fn new(classes: &SizeClasses, reference: &SizeClasses, convention: SizeConvention) -> Self {
         let n = classes.n_classes();
         let s = classes.sieves_mm();
-        let ln_size = (0..n - 1)
+        let ln_size: Vec<f64> = (0..n - 1)
             .map(|k| convention.size_mm(classes, k).ln())
             .collect();
         let mut ln_ratio: Vec<f64> = Vec::new();
@@ -242,32 +294,77 @@ impl Geometry {
         let ln_parent = (0..n - 1)
             .map(|j| (s[j] / reference.sieves_mm()[0]).ln())
             .collect();
+        let knots = knot_ln_sizes(reference, convention);
+        let knot = ln_size.iter().map(|&u| knot_position(&knots, u)).collect();
         Self {
             n,
             ln_size,
             ln_ratio,
             ratio_index,
             ln_parent,
+            knot,
         }
     }
 }
 
+/// `ln x` [ln mm] of the free-form knots: the representative sizes of the reference
+/// classes but the pan, coarsest first (decreasing).
+fn knot_ln_sizes(reference: &SizeClasses, convention: SizeConvention) -> Vec<f64> {
+    (0..reference.n_classes() - 1)
+        .map(|k| convention.size_mm(reference, k).ln())
+        .collect()
+}
+
+/// Where `ln x = u` falls among decreasing knots `knots`: `(k, w)` with `u = (1 - w)
+/// knots[k] + w knots[k + 1]`, the end segments extended beyond the knots; a single knot
+/// gives `(0, 0)`.
+fn knot_position(knots: &[f64], u: f64) -> (usize, f64) {
+    let m = knots.len();
+    if m < 2 {
+        return (0, 0.0);
+    }
+    if let Some(k) = knots.iter().position(|&v| (v - u).abs() <= SAME_LN_RATIO) {
+        return if k + 1 < m { (k, 0.0) } else { (m - 2, 1.0) };
+    }
+    let k = knots
+        .windows(2)
+        .position(|w| u <= w[0] && u >= w[1])
+        .unwrap_or(if u > knots[0] { 0 } else { m - 2 });
+    (k, (knots[k] - u) / (knots[k] - knots[k + 1]))
+}
+
+/// D23's roughness penalty residuals of free-form log rates `ln_rates` at knots `knots`
+/// (decreasing `ln x`) with weight `weight`: per interior knot, `sqrt(w (h_- + h_+) / 2)`
+/// times the second divided difference of `ln S` in `ln x`, so their sum of squares is
+/// `w` times the trapezoidal integral of `(d2 ln S / d ln x^2)^2`.
+pub fn roughness_residuals(knots: &[f64], ln_rates: &[f64], weight: f64, out: &mut [f64]) {
+    for (k, r) in (1..knots.len().saturating_sub(1)).zip(out.iter_mut()) {
+        let h0 = knots[k - 1] - knots[k];
+        let h1 = knots[k] - knots[k + 1];
+        let d2 = 2.0 / (h0 + h1)
+            * ((ln_rates[k + 1] - ln_rates[k]) / h1 - (ln_rates[k] - ln_rates[k - 1]) / h0);
+        *r = (weight * (h0 + h1) / 2.0).sqrt() * d2;
+    }
+}
+
 impl AustinModel {
-    /// Number of selection parameters (2 or 4).
+    /// Number of selection parameters (2 or 4 for D5, one per class for the free form).
     pub fn n_selection(&self) -> usize {
         match self.selection {
             SelectionForm::PowerLaw => 2,
             SelectionForm::Full => 4,
+            SelectionForm::Free { classes } => classes,
         }
     }
 
-    /// The D5 function of natural values `values`.
-    pub fn selection_params(&self, values: &[f64]) -> AustinSelection {
+    /// The D5 function of natural values `values`; `None` for the free form.
+    pub fn selection_params(&self, values: &[f64]) -> Option<AustinSelection> {
         match self.selection {
-            SelectionForm::PowerLaw => AustinSelection::power_law(values[0], values[1]),
-            SelectionForm::Full => {
-                AustinSelection::with_maximum(values[0], values[1], values[2], values[3])
-            }
+            SelectionForm::PowerLaw => Some(AustinSelection::power_law(values[0], values[1])),
+            SelectionForm::Full => Some(AustinSelection::with_maximum(
+                values[0], values[1], values[2], values[3],
+            )),
+            SelectionForm::Free { .. } => None,
         }
     }
 
@@ -282,25 +379,57 @@ impl AustinModel {
         }
     }
 
-    /// The ore model of natural values `values` on `classes` (for `params.toml`).
+    /// The selection function of natural values `values` on `classes` (of the data
+    /// whose reference series is `reference`): D5, or the free-form rates tabulated on
+    /// `classes` (D23, interpolated in `ln S` against `ln x` off the reference series).
+    pub fn selection_function(
+        &self,
+        values: &[f64],
+        classes: &SizeClasses,
+        reference: &SizeClasses,
+    ) -> SelectionFunction {
+        match self.selection_params(values) {
+            Some(params) => SelectionFunction::Austin {
+                params,
+                convention: self.convention,
+            },
+            None => {
+                let geometry = Geometry::new(classes, reference, self.convention);
+                let mut rates = vec![0.0; classes.n_classes()];
+                self.free_rates(values, &geometry, &mut rates);
+                SelectionFunction::Tabulated {
+                    rates_per_min: rates,
+                }
+            }
+        }
+    }
+
+    /// The ore model of natural values `values` on `classes` (for `params.toml`);
+    /// `classes` is also the reference of a free-form selection.
     pub fn ore_model(&self, values: &[f64], classes: &SizeClasses) -> OreModel {
         OreModel {
             classes: classes.clone(),
-            selection: SelectionFunction::Austin {
-                params: self.selection_params(values),
-                convention: self.convention,
-            },
+            selection: self.selection_function(values, classes, classes),
             breakage: BreakageFunction::Austin(self.breakage_params(values)),
         }
     }
 
-    /// Selection rates [1/min] on `classes` (pan last, 0).
+    /// Selection rates [1/min] on `classes` (pan last, 0), for data whose reference
+    /// series is `reference` (which only the free form needs).
+    pub fn rates_on(
+        &self,
+        values: &[f64],
+        classes: &SizeClasses,
+        reference: &SizeClasses,
+    ) -> Result<Vec<f64>, ModelError> {
+        self.selection_function(values, classes, reference)
+            .rates(classes)
+    }
+
+    /// Selection rates [1/min] on `classes` (pan last, 0), `classes` being the reference
+    /// series of a free-form selection.
     pub fn rates(&self, values: &[f64], classes: &SizeClasses) -> Result<Vec<f64>, ModelError> {
-        SelectionFunction::Austin {
-            params: self.selection_params(values),
-            convention: self.convention,
-        }
-        .rates(classes)
+        self.rates_on(values, classes, classes)
     }
 
     /// The batch model on `classes`, with `Phi_j` referred to the coarsest sieve of
@@ -311,7 +440,7 @@ impl AustinModel {
         classes: &SizeClasses,
         reference: &SizeClasses,
     ) -> Result<BatchGrinding, ModelError> {
-        let rates = self.rates(values, classes)?;
+        let rates = self.rates_on(values, classes, reference)?;
         let mut b = self.breakage_params(values);
         check_branch_order(&b)?;
         if b.delta != 0.0 {
@@ -321,26 +450,73 @@ impl AustinModel {
         BatchGrinding::new(rates, b.matrix(classes)?)
     }
 
+    /// The free-form rates (D23) of `values` on the classes of `geometry` into `rates`
+    /// (pan last, 0).
+    fn free_rates(&self, values: &[f64], geometry: &Geometry, rates: &mut [f64]) {
+        let n_knots = self.n_selection();
+        for (r, &(k, w)) in rates.iter_mut().zip(&geometry.knot) {
+            let lo = values[k].ln();
+            let hi = if k + 1 < n_knots {
+                values[k + 1].ln()
+            } else {
+                lo
+            };
+            *r = ((1.0 - w) * lo + w * hi).exp();
+        }
+        rates[geometry.n - 1] = 0.0;
+    }
+
+    /// Fills `set.rates` with the selection rates of `values`.
+    fn fill_rates(
+        &self,
+        sel: Option<&AustinSelection>,
+        values: &[f64],
+        set: &mut ClassSetWorkspace,
+    ) -> Result<(), ModelError> {
+        let g = &set.geometry;
+        let n = g.n;
+        match sel {
+            None => {
+                if let Some(k) = values[..self.n_selection()]
+                    .iter()
+                    .position(|s| !(s.is_finite() && *s > 0.0))
+                {
+                    return Err(ModelError::Selection(format!(
+                        "free-form rate S{} = {} must be positive",
+                        k + 1,
+                        values[k]
+                    )));
+                }
+                self.free_rates(values, g, &mut set.rates);
+            }
+            Some(sel) => {
+                let ln_a = sel.a_per_min.ln();
+                for (r, &lx) in set.rates.iter_mut().zip(&g.ln_size) {
+                    let normal = (ln_a + sel.alpha * lx).exp();
+                    *r = match sel.coarse {
+                        None => normal,
+                        Some(c) => normal / (1.0 + (c.lambda * (lx - c.mu_mm.ln())).exp()),
+                    };
+                }
+                set.rates[n - 1] = 0.0;
+            }
+        }
+        Ok(())
+    }
+
     /// [`Self::batch`] through the cached logarithms of `set` (same result, exponentials
     /// instead of powers, one per distinct size ratio).
     fn fast_batch(
         &self,
-        sel: &AustinSelection,
+        sel: Option<&AustinSelection>,
+        values: &[f64],
         brk: &AustinBreakage,
         classes: &SizeClasses,
         set: &mut ClassSetWorkspace,
     ) -> Result<BatchGrinding, ModelError> {
+        self.fill_rates(sel, values, set)?;
         let g = &set.geometry;
         let n = g.n;
-        let ln_a = sel.a_per_min.ln();
-        for (r, &lx) in set.rates.iter_mut().zip(&g.ln_size) {
-            let normal = (ln_a + sel.alpha * lx).exp();
-            *r = match sel.coarse {
-                None => normal,
-                Some(c) => normal / (1.0 + (c.lambda * (lx - c.mu_mm.ln())).exp()),
-            };
-        }
-        set.rates[n - 1] = 0.0;
         for ((pg, pb), &u) in set
             .pow_gamma
             .iter_mut()
@@ -401,10 +577,14 @@ impl ForwardModel for AustinModel {
 
     fn describe(&self) -> String {
         format!(
-            "D1 solved exactly (Reid D3), selection D5 {} at the {}, breakage D6 {}",
+            "D1 solved exactly (Reid D3), selection {} at the {}, breakage D6 {}",
             match self.selection {
-                SelectionForm::PowerLaw => "pure power law",
-                SelectionForm::Full => "with its coarse-size maximum",
+                SelectionForm::PowerLaw => "D5 pure power law".to_string(),
+                SelectionForm::Full => "D5 with its coarse-size maximum".to_string(),
+                SelectionForm::Free { classes } => format!(
+                    "free-form ({classes} rates, roughness weight {:.1e}, D23)",
+                    self.smoothness
+                ),
             },
             self.convention.describe(),
             if self.fit_delta {
@@ -419,24 +599,42 @@ impl ForwardModel for AustinModel {
         let sieves = data.reference.sieves_mm();
         let top = data.reference.top_mm();
         let finest = sieves[sieves.len() - 1];
-        let mut p = vec![
-            Parameter::new(
-                "a",
-                "1/min",
-                "selection rate at 1 mm in the normal region (D5)",
-                Transform::Log,
-                1.0,
-                (0.2, 4.0),
-            ),
-            Parameter::new(
-                "alpha",
-                "-",
-                "size exponent of the selection function in the normal region (D5)",
-                Transform::LogLogistic { lo: 1e-3, hi: 30.0 },
-                1.0,
-                (0.5, 1.6),
-            ),
-        ];
+        let mut p = if let SelectionForm::Free { classes } = self.selection {
+            (0..classes)
+                .map(|k| {
+                    Parameter::new(
+                        &format!("S{}", k + 1),
+                        "1/min",
+                        &format!(
+                            "selection rate of class {} mm (free-form, D23)",
+                            data.reference.label(k)
+                        ),
+                        Transform::LogLogistic { lo: 1e-9, hi: 1e3 },
+                        1.0,
+                        (0.05, 2.0),
+                    )
+                })
+                .collect()
+        } else {
+            vec![
+                Parameter::new(
+                    "a",
+                    "1/min",
+                    "selection rate at 1 mm in the normal region (D5)",
+                    Transform::Log,
+                    1.0,
+                    (0.2, 4.0),
+                ),
+                Parameter::new(
+                    "alpha",
+                    "-",
+                    "size exponent of the selection function in the normal region (D5)",
+                    Transform::LogLogistic { lo: 1e-3, hi: 30.0 },
+                    1.0,
+                    (0.5, 1.6),
+                ),
+            ]
+        };
         if self.selection == SelectionForm::Full {
             p.push(Parameter::new(
                 "mu",
@@ -533,12 +731,14 @@ impl ForwardModel for AustinModel {
         out: &mut Predictions,
     ) -> Result<(), SolveError> {
         let sel = self.selection_params(values);
-        sel.validate()?;
+        if let Some(sel) = &sel {
+            sel.validate()?;
+        }
         let brk = self.breakage_params(values);
         brk.validate()?;
         check_branch_order(&brk)?;
         for (classes, set) in data.class_sets.iter().zip(workspace.sets.iter_mut()) {
-            let batch = self.fast_batch(&sel, &brk, classes, set)?;
+            let batch = self.fast_batch(sel.as_ref(), values, &brk, classes, set)?;
             // The fit's accuracy; the decays exp(-S_j t) are shared by every test of the
             // set ground for the same times (kept in the set's workspace).
             for &k in set.tests.iter() {
@@ -555,10 +755,31 @@ impl ForwardModel for AustinModel {
         Ok(())
     }
 
+    fn n_penalties(&self, _data: &FitData) -> usize {
+        match self.selection {
+            SelectionForm::Free { classes } if self.smoothness > 0.0 => classes.saturating_sub(2),
+            _ => 0,
+        }
+    }
+
+    fn penalties(&self, values: &[f64], data: &FitData, out: &mut [f64]) {
+        if self.n_penalties(data) == 0 {
+            return;
+        }
+        let knots = knot_ln_sizes(&data.reference, self.convention);
+        let ln_rates: Vec<f64> = values[..self.n_selection()]
+            .iter()
+            .map(|s| s.ln())
+            .collect();
+        roughness_residuals(&knots, &ln_rates, self.smoothness, out);
+    }
+
     fn identifiability(&self, values: &[f64], data: &FitData) -> Vec<Flag> {
         let mut flags = Vec::new();
         if self.selection == SelectionForm::Full {
-            let s = self.selection_params(values);
+            let s = self
+                .selection_params(values)
+                .expect("the full D5 has its parameters");
             // The coarsest class that ever holds material: rates above it are never seen.
             let coarsest = (0..data.tests.len())
                 .map(|k| self.class_size_mm(data.classes(k), data.tests[k].first_class))
@@ -647,6 +868,21 @@ mod tests {
                 },
                 vec![0.6, 1.0, 0.6, 0.9, 3.0, 0.0],
             ),
+            // The free form on 12 reference classes; test B's classes (another series)
+            // interpolate and extrapolate them.
+            (
+                AustinModel {
+                    selection: SelectionForm::Free { classes: 12 },
+                    smoothness: 1e-3,
+                    ..AustinModel::default()
+                },
+                [
+                    1.1, 1.9, 2.4, 0.8, 0.3, 0.2, 0.12, 0.08, 0.05, 0.03, 0.02, 0.012,
+                ]
+                .into_iter()
+                .chain([0.7, 0.8, 4.0, 0.0])
+                .collect(),
+            ),
         ] {
             let mut ws = model.workspace(&data);
             let mut out = Predictions::for_data(&data);
@@ -667,6 +903,82 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn free_rates_interpolate_log_linearly_between_knots_and_extend_the_end_segments() {
+        let data = data();
+        let model = AustinModel {
+            selection: SelectionForm::free_for(&data),
+            ..AustinModel::default()
+        };
+        assert_eq!(model.n_selection(), 12);
+        // ln S = 2 ln x - 1 at every knot: any interpolation or extrapolation in ln x
+        // must give exactly x^2 / e on another series.
+        let knots = knot_ln_sizes(&data.reference, model.convention);
+        let mut values: Vec<f64> = knots.iter().map(|u| (2.0 * u - 1.0).exp()).collect();
+        values.extend([0.7, 0.8, 4.0, 0.0]);
+        let other = data.classes(1);
+        let rates = model.rates_on(&values, other, &data.reference).unwrap();
+        for k in 0..other.n_classes() - 1 {
+            let x = other.upper_size_mm(k);
+            assert!(
+                (rates[k] / (x * x / 1f64.exp()) - 1.0).abs() < 1e-12,
+                "class {k}: {} vs {}",
+                rates[k],
+                x * x / 1f64.exp()
+            );
+        }
+        assert_eq!(rates[other.n_classes() - 1], 0.0);
+        // On the reference itself the rates are the knots'.
+        let own = model.rates(&values, &data.reference).unwrap();
+        for (a, b) in own.iter().zip(&values[..12]) {
+            assert!((a / b - 1.0).abs() < 1e-14);
+        }
+        // A non-positive rate is an error, never NaN.
+        let mut bad = values.clone();
+        bad[3] = 0.0;
+        let mut ws = model.workspace(&data);
+        let mut out = Predictions::for_data(&data);
+        let e = model.predict(&bad, &data, &mut ws, &mut out).unwrap_err();
+        assert!(e.to_string().contains("S4"), "{e}");
+    }
+
+    #[test]
+    fn the_roughness_penalty_is_the_integral_of_the_squared_curvature() {
+        // Uneven knots (decreasing ln x), ln S = c u^2: d2/du2 = 2c everywhere, so each
+        // residual squared is w (h- + h+)/2 (2c)^2 and their sum w (2c)^2 times the span
+        // between the first and last interior midpoints.
+        let knots = [1.2, 0.9, 0.5, 0.45, 0.0, -0.7];
+        let c = 0.8;
+        let ln_rates: Vec<f64> = knots.iter().map(|u| c * u * u).collect();
+        let w = 0.3;
+        let mut out = vec![0.0; 4];
+        roughness_residuals(&knots, &ln_rates, w, &mut out);
+        for (k, r) in out.iter().enumerate() {
+            let half_span = (knots[k] - knots[k + 2]) / 2.0;
+            assert!(
+                (r * r - w * half_span * 4.0 * c * c).abs() < 1e-12,
+                "{k}: {r}"
+            );
+        }
+        // A power law (straight line in ln-ln) is not penalised at all.
+        let line: Vec<f64> = knots.iter().map(|u| 1.3 * u - 0.2).collect();
+        roughness_residuals(&knots, &line, w, &mut out);
+        assert!(out.iter().all(|r| r.abs() < 1e-12), "{out:?}");
+        // The model's penalties are these residuals of ln S_k.
+        let data = data();
+        let model = AustinModel {
+            selection: SelectionForm::free_for(&data),
+            smoothness: w,
+            ..AustinModel::default()
+        };
+        assert_eq!(model.n_penalties(&data), 10);
+        let unpenalised = AustinModel {
+            smoothness: 0.0,
+            ..model
+        };
+        assert_eq!(unpenalised.n_penalties(&data), 0);
     }
 
     #[test]

@@ -265,7 +265,15 @@ impl<'a, M: ForwardModel> BatchProblem<'a, M> {
         model
             .predict(values, self.data, ws, predictions)
             .map_err(|e| e.to_string())?;
-        residuals_into(&self.objective, &self.layout, self.data, predictions, out);
+        let n_data = self.layout.sites.len();
+        residuals_into(
+            &self.objective,
+            &self.layout,
+            self.data,
+            predictions,
+            &mut out[..n_data],
+        );
+        model.penalties(values, self.data, &mut out[n_data..]);
         Ok(())
     }
 
@@ -286,8 +294,9 @@ impl<'a, M: ForwardModel> BatchProblem<'a, M> {
 impl<M: ForwardModel> LeastSquares for BatchProblem<'_, M> {
     type Workspace = (M::Workspace, Predictions);
 
+    /// The data's residuals, then the model's penalty residuals (D23).
     fn n_residuals(&self) -> usize {
-        self.layout.sites.len()
+        self.layout.sites.len() + self.model.n_penalties(self.data)
     }
 
     fn workspace(&self) -> Self::Workspace {
@@ -308,9 +317,9 @@ impl<M: ForwardModel> LeastSquares for BatchProblem<'_, M> {
     }
 
     /// One group per sieve analysis (test and time): its screens share the sample's
-    /// normalisation and handling errors.
+    /// normalisation and handling errors; each penalty residual is a group of its own.
     fn clusters(&self) -> Option<Vec<usize>> {
-        let mut ids = Vec::with_capacity(self.layout.sites.len());
+        let mut ids = Vec::with_capacity(self.n_residuals());
         let mut last = None;
         let mut g = 0;
         for s in &self.layout.sites {
@@ -319,6 +328,10 @@ impl<M: ForwardModel> LeastSquares for BatchProblem<'_, M> {
                 g += 1;
             }
             last = Some(key);
+            ids.push(g);
+        }
+        for _ in 0..self.model.n_penalties(self.data) {
+            g += 1;
             ids.push(g);
         }
         Some(ids)

@@ -31,7 +31,9 @@ fn value_of(result: &FitResult, name: &str) -> Value {
 /// The JSON form of a fit result (the shape `grindkin fit --json` prints).
 ///
 /// Keys: `dataset`, `method`, `model`, `size_convention`, `selection` {`form`, `a`,
-/// `alpha`, `mu`, `lambda`} (`mu`, `lambda` null for the power law), `breakage` {`phi`,
+/// `alpha`, `mu`, `lambda`} (`mu`, `lambda` null for the power law; the free form, D23,
+/// has `a`..`lambda` null and adds `sizes_mm`, `classes`, `rates_per_min`, `rates_ci95`,
+/// `smoothness` {`chosen_weight`, `trials`} and `d5`, the D5 fit beside it), `breakage` {`phi`,
 /// `gamma`, `beta`, `delta`}, `objective` (its value), `objective_kind`, `ssr`,
 /// `rmse_pct`, `n_residuals`, `dof`, `stderr` {name: value or null}, `ci95` {name:
 /// [lo, hi] or null}, `fixed`, `correlation` {`names`, `matrix`}, `covariance`,
@@ -77,13 +79,7 @@ pub fn to_json(result: &FitResult, data: &FitData) -> Value {
         "method": match result.method { Method::OneSize => "one-size", Method::BackCalc => "backcalc" },
         "model": fitted_model(result),
         "size_convention": result.model.convention,
-        "selection": {
-            "form": result.model.selection,
-            "a": value_of(result, "a"),
-            "alpha": value_of(result, "alpha"),
-            "mu": value_of(result, "mu"),
-            "lambda": value_of(result, "lambda"),
-        },
+        "selection": selection_json(result, data),
         "breakage": {
             "phi": value_of(result, "phi"),
             "gamma": value_of(result, "gamma"),
@@ -111,6 +107,53 @@ pub fn to_json(result: &FitResult, data: &FitData) -> Value {
         "first_order": result.one_size.as_ref().map(|a| &a.first_order),
         "bii": result.one_size.as_ref().map(|a| &a.bii),
     })
+}
+
+/// The `selection` object of [`to_json`]: D5's parameters, and for the free form (D23)
+/// also the rates per reference class with their intervals, the roughness weights tried
+/// and the D5 fit beside it.
+fn selection_json(result: &FitResult, data: &FitData) -> Value {
+    let mut sel = json!({
+        "form": result.model.selection,
+        "a": value_of(result, "a"),
+        "alpha": value_of(result, "alpha"),
+        "mu": value_of(result, "mu"),
+        "lambda": value_of(result, "lambda"),
+    });
+    let Some(free) = &result.free else {
+        return sel;
+    };
+    let n = result.model.n_selection();
+    let params = &result.parameters[..n];
+    let d5_values = free.d5.values();
+    let d5_rates = free.d5.model.rates(&d5_values, &data.reference).ok();
+    sel["sizes_mm"] = json!((0..n)
+        .map(|k| result.model.class_size_mm(&data.reference, k))
+        .collect::<Vec<_>>());
+    sel["classes"] = json!((0..n).map(|k| data.reference.label(k)).collect::<Vec<_>>());
+    sel["rates_per_min"] = json!(params.iter().map(|p| p.value).collect::<Vec<_>>());
+    sel["rates_ci95"] = json!(params
+        .iter()
+        .map(|p| p.ci95.map_or(Value::Null, |(lo, hi)| json!([lo, hi])))
+        .collect::<Vec<_>>());
+    sel["smoothness"] = json!({
+        "chosen_weight": free.chosen_weight,
+        "trials": free.trials,
+    });
+    sel["d5"] = json!({
+        "form": free.d5.model.selection,
+        "a": value_of(&free.d5, "a"),
+        "alpha": value_of(&free.d5, "alpha"),
+        "mu": value_of(&free.d5, "mu"),
+        "lambda": value_of(&free.d5, "lambda"),
+        "phi": value_of(&free.d5, "phi"),
+        "gamma": value_of(&free.d5, "gamma"),
+        "beta": value_of(&free.d5, "beta"),
+        "rmse_pct": free.d5.rmse_pct,
+        "rates_per_min": d5_rates.map(|r| r[..n].to_vec()),
+        "flags": free.d5.flags,
+    });
+    sel
 }
 
 /// The `[fit]` metadata table written into `params.toml`.
@@ -323,6 +366,7 @@ impl Report for FitReport<'_> {
         self.overview(&mut md);
         self.flags_and_notes(&mut md);
         self.tests_table(&mut md);
+        self.free_table(&mut md);
         let _ = writeln!(md, "\n## Plots\n");
         self.selection_plot(out, &mut md)?;
         self.breakage_plot(out, &mut md)?;
@@ -444,13 +488,77 @@ impl FitReport<'_> {
         }
     }
 
+    /// For the free-form selection function (D23): its rates per class with intervals
+    /// beside D5's, and the roughness weights tried.
+    fn free_table(&self, md: &mut String) {
+        let (result, data) = (self.result, self.data);
+        let Some(free) = &result.free else { return };
+        let n = result.model.n_selection();
+        let d5_rates = free
+            .d5
+            .model
+            .rates(&free.d5.values(), &data.reference)
+            .unwrap_or_default();
+        let _ = writeln!(md, "\n## Free-form selection function (D23) beside D5\n");
+        let _ = writeln!(
+            md,
+            "D5 ({}) fitted to the same data has RMSE {:.3} % passing; the free form {:.3} %.\n",
+            crate::fit::model::ForwardModel::describe(&free.d5.model),
+            free.d5.rmse_pct,
+            result.rmse_pct
+        );
+        let _ = writeln!(
+            md,
+            "| class (mm) | S free (1/min) | 95 % interval | S of D5 (1/min) | free / D5 |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|");
+        for (k, p) in result.parameters[..n].iter().enumerate() {
+            let d5 = d5_rates.get(k).copied();
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} |",
+                data.reference.label(k),
+                num(p.value),
+                p.ci95
+                    .map_or("-".into(), |(lo, hi)| format!("{} - {}", num(lo), num(hi))),
+                d5.map_or("-".into(), num),
+                d5.filter(|d| *d > 0.0)
+                    .map_or("-".into(), |d| format!("{:.2}", p.value / d))
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\nRoughness weights tried (leave-one-time-out cross-validation; chosen: {}):\n",
+            num(free.chosen_weight)
+        );
+        let _ = writeln!(
+            md,
+            "| weight | objective, all data | held-out objective | held-out RMSE (%) |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|");
+        for t in &free.trials {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.3} |",
+                num(t.weight),
+                num(t.ssr),
+                num(t.heldout_ssr),
+                t.heldout_rmse_pct
+            );
+        }
+    }
+
     /// S against size: the fitted D5 curve, its value per class and the first-order
     /// estimates (D4).
     fn selection_plot(&self, out: &mut OutputFolder, md: &mut String) -> Result<(), OutputError> {
         let (result, data) = (self.result, self.data);
         let values = result.values();
         let mut sel = LineChart {
-            title: "Selection function S against size (D5)".into(),
+            title: if result.free.is_some() {
+                "Selection function S against size: free form (D23) beside D5".into()
+            } else {
+                "Selection function S against size (D5)".into()
+            },
             x_label: format!("size [mm] ({})", result.model.convention.describe()),
             y_label: "S [1/min]".into(),
             x_log: true,
@@ -461,15 +569,21 @@ impl FitReport<'_> {
             data.reference.sieves_mm()[data.reference.n_sieves() - 1],
             data.reference.top_mm(),
         );
-        let d5 = result.model.selection_params(&values);
-        let curve: Vec<(f64, f64)> = (0..=80)
-            .map(|i| {
-                let x = (x_lo.ln() + (x_hi.ln() - x_lo.ln()) * i as f64 / 80.0).exp();
-                (x, d5.rate_at(x))
-            })
-            .collect();
-        sel.series
-            .push(Series::new("fitted D5", curve, Mark::Line, 0));
+        let d5_fit = match &result.free {
+            Some(free) => Some((&free.d5.model, free.d5.values(), "D5 fit, for comparison")),
+            None => Some((&result.model, values.clone(), "fitted D5")),
+        };
+        if let Some((model, v, label)) = d5_fit {
+            if let Some(d5) = model.selection_params(&v) {
+                let curve: Vec<(f64, f64)> = (0..=80)
+                    .map(|i| {
+                        let x = (x_lo.ln() + (x_hi.ln() - x_lo.ln()) * i as f64 / 80.0).exp();
+                        (x, d5.rate_at(x))
+                    })
+                    .collect();
+                sel.series.push(Series::new(label, curve, Mark::Line, 0));
+            }
+        }
         let class_rates: Vec<(f64, f64)> = (0..data.reference.n_sieves())
             .filter_map(|k| {
                 let x = result.model.class_size_mm(&data.reference, k);
@@ -480,12 +594,29 @@ impl FitReport<'_> {
                     .map(|r| (x, r[k]))
             })
             .collect();
+        let free = result.free.is_some();
         sel.series.push(Series::new(
-            "fitted, per class",
+            if free {
+                "free-form rates (D23), 95 % intervals"
+            } else {
+                "fitted, per class"
+            },
             class_rates,
-            Mark::Points,
+            if free { Mark::LinePoints } else { Mark::Points },
             2,
         ));
+        if free {
+            for (k, p) in result.parameters[..result.model.n_selection()]
+                .iter()
+                .enumerate()
+            {
+                if let Some((lo, hi)) = p.ci95.filter(|(lo, hi)| *lo > 0.0 && hi.is_finite()) {
+                    let x = result.model.class_size_mm(&data.reference, k);
+                    sel.series
+                        .push(Series::new("", vec![(x, lo), (x, hi)], Mark::Line, 2));
+                }
+            }
+        }
         if let Some(a) = &result.one_size {
             sel.series.push(Series::new(
                 "first-order estimates (D4)",

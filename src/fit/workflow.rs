@@ -7,14 +7,20 @@
 //! - [`Method::BackCalc`]: BallParam_Batch's way (docs/theory.md §4). All D5 and D6 parameters
 //!   at once, by solving D1 for every distribution of every test and minimising the
 //!   objective (D8 by default), multi-started from the one-size estimates (when the data
-//!   have mono-sized feeds), the defaults and a spread of starts.
+//!   have mono-sized feeds), the defaults and a spread of starts. With
+//!   [`SelectionChoice::Free`] the selection function is one rate per class held smooth
+//!   by D23's roughness penalty, its weight chosen by leave-one-time-out cross-validation,
+//!   with the D5 fit kept beside it.
 //!
 //! Both return a [`FitResult`]: values, standard errors, 95 % intervals, correlations,
 //! flags, convergence status, objective, RMSE, per-test summaries and the predictions.
 
+use crate::fit::crossval;
 use crate::fit::data::{FitData, FitError};
 use crate::fit::global::GlobalSearch;
-use crate::fit::lsq::{ConvergenceStatus, FitOutcome, Fitter, LocalFit, Observer};
+use crate::fit::lsq::{
+    evaluate, ConvergenceStatus, FitOutcome, Fitter, LeastSquares, LocalFit, Observer,
+};
 use crate::fit::model::{AustinModel, ForwardModel, Predictions, SelectionForm};
 use crate::fit::objective::{passing_rmse_pct, BatchProblem, Objective};
 use crate::fit::one_size::{
@@ -49,6 +55,10 @@ pub enum SelectionChoice {
     PowerLaw,
     /// The full D5.
     Full,
+    /// A free-form rate per class with D23's roughness penalty, its weight chosen by
+    /// leave-one-time-out cross-validation; the D5 fit (as [`SelectionChoice::Auto`])
+    /// is kept beside it for comparison ([`FitResult::free`]).
+    Free,
 }
 
 /// Options of a fit.
@@ -186,7 +196,43 @@ pub struct FitResult {
     pub notes: Vec<String>,
     /// Multi-start summary (back-calculation) or regression summary (one-size).
     pub starts: StartsSummary,
+    /// For a free-form selection function (D23): how its roughness weight was chosen,
+    /// and the D5 fit beside it.
+    pub free: Option<FreeSelection>,
 }
+
+/// One roughness weight tried for a free-form selection function (D23).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SmoothnessTrial {
+    /// The weight `w` [-].
+    pub weight: f64,
+    /// Sum of squares of the data's residuals of the fit to all data (objective units).
+    pub ssr: f64,
+    /// Its leave-one-time-out sum of squares (objective units).
+    pub heldout_ssr: f64,
+    /// Its leave-one-time-out RMSE of cumulative passing [%].
+    pub heldout_rmse_pct: f64,
+}
+
+/// How a free-form selection function was fitted (D23).
+#[derive(Debug, Clone)]
+pub struct FreeSelection {
+    /// Every weight tried, smoothest first.
+    pub trials: Vec<SmoothnessTrial>,
+    /// The weight chosen: the lowest leave-one-time-out sum of squares.
+    pub chosen_weight: f64,
+    /// The fit of D5 (its form chosen as [`SelectionChoice::Auto`] does) to the same
+    /// data, for comparison.
+    pub d5: Box<FitResult>,
+}
+
+/// Roughness weights tried for a free-form selection function (D23), smoothest first:
+/// from `1e-1`, where `ln S` bends no more than D5 does (on the malachite tests the fit
+/// at this weight is as poor as D5's), down to `1e-7`, where a rate may drop by a factor
+/// of 10 between neighbouring classes of a `sqrt 2` series at a cost below a per mille
+/// of a typical D8 sum of squares. Smoother weights only approach the power law, which
+/// the D5 fit beside the free form already covers, and make the fit stiff.
+pub const SMOOTHNESS_GRID: [f64; 7] = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7];
 
 impl FitResult {
     /// Natural values of all parameters, model order.
@@ -217,7 +263,7 @@ pub fn choose_form(
     match choice {
         SelectionChoice::PowerLaw => (SelectionForm::PowerLaw, None),
         SelectionChoice::Full => (SelectionForm::Full, None),
-        SelectionChoice::Auto => match analysis {
+        SelectionChoice::Auto | SelectionChoice::Free => match analysis {
             Some(a) if a.shows_rate_maximum() => (
                 SelectionForm::Full,
                 Some(
@@ -326,12 +372,20 @@ fn per_test_breakage(data: &FitData, bii: &one_size::BiiEstimate) -> Option<[f64
 }
 
 fn fit_one_size(data: &FitData, options: &FitOptions) -> Result<FitResult, FitError> {
+    if options.selection == SelectionChoice::Free {
+        return Err(FitError::Options(
+            "the one-size-fraction method regresses D5 on the first-order rates; the \
+             free-form selection function (--selection free) needs --method backcalc"
+                .into(),
+        ));
+    }
     let analysis = one_size::analyse(data, options.convention, &options.one_size)?;
     let (form, note) = choose_form(options.selection, Some(&analysis));
     let model = AustinModel {
         selection: form,
         convention: options.convention,
         fit_delta: options.fit_delta,
+        smoothness: 0.0,
     };
     let layout = apply_fixed(model.parameters(data), &options.fixed, form)?;
     let ns = model.n_selection();
@@ -455,6 +509,7 @@ fn fit_one_size(data: &FitData, options: &FitOptions) -> Result<FitResult, FitEr
             evaluations: evaluations(&sel_fit) + evaluations(&brk_fit),
             failed_evaluations: failed(&sel_fit) + failed(&brk_fit),
         },
+        free: None,
     })
 }
 
@@ -559,9 +614,11 @@ pub const TYPICAL_ORE_RANGES: [(&str, f64, f64); 4] = [
 pub fn atypical_flags(model: &AustinModel, values: &[f64]) -> Vec<Flag> {
     let ns = model.n_selection();
     let fitted = [values[1], values[ns], values[ns + 1], values[ns + 2]];
+    let free_form = matches!(model.selection, SelectionForm::Free { .. });
     let ranges: Vec<(&str, f64, f64, f64)> = TYPICAL_ORE_RANGES
         .iter()
         .zip(fitted)
+        .filter(|((name, _, _), _)| !(free_form && *name == "alpha"))
         .map(|(&(name, lo, hi), v)| (name, v, lo, hi))
         .collect();
     ranges
@@ -584,6 +641,9 @@ fn fit_backcalc(
     observer: Option<Observer<'_>>,
 ) -> Result<FitResult, FitError> {
     data.check_for_backcalc()?;
+    if options.selection == SelectionChoice::Free {
+        return fit_free(data, options, observer);
+    }
     let mut notes: Vec<String> = data.notes.clone();
     // One-size estimates: per-test rates for the summary and the first start.
     let analysis = if data.tests.iter().any(|t| t.feed_class.is_some()) {
@@ -736,14 +796,31 @@ fn backcalc_with(
         selection: form,
         convention: options.convention,
         fit_delta: options.fit_delta,
+        smoothness: 0.0,
     };
+    backcalc_model(data, options, model, analysis, observer, Vec::new())
+}
+
+/// The back-calculation of `model`: multi-start LM from `starts` (for the D5 forms also
+/// from the one-size estimates and the defaults), then the uncertainty analysis.
+fn backcalc_model(
+    data: &FitData,
+    options: &FitOptions,
+    model: AustinModel,
+    analysis: Option<&OneSizeAnalysis>,
+    observer: Option<Observer<'_>>,
+    mut starts: Vec<Vec<f64>>,
+) -> Result<FitResult, FitError> {
+    let form = model.selection;
     let layout = apply_fixed(model.parameters(data), &options.fixed, form)?;
     let problem = BatchProblem::new(&model, data, options.objective).map_err(FitError::Options)?;
-    let mut starts = Vec::new();
-    if let Some(a) = analysis {
-        starts.extend(one_size_start(data, &model, &layout, a));
+    let free_form = matches!(form, SelectionForm::Free { .. });
+    if !free_form {
+        if let Some(a) = analysis {
+            starts.extend(one_size_start(data, &model, &layout, a));
+        }
+        starts.push(layout.default_values());
     }
-    starts.push(layout.default_values());
     // A non-normalisable fit starts from the normalisable optimum too, so it can never end
     // worse than the model it extends (Phi_j <= 1 walls off much of the delta axis).
     let delta_free = layout
@@ -754,7 +831,11 @@ fn backcalc_with(
             fit_delta: false,
             ..options.clone()
         };
-        if let Ok(r) = backcalc_with(data, &nested, form, analysis, None) {
+        let nested_model = AustinModel {
+            fit_delta: false,
+            ..model
+        };
+        if let Ok(r) = backcalc_model(data, &nested, nested_model, analysis, None, starts.clone()) {
             let mut v = layout.default_values();
             for p in &r.parameters {
                 if let Some(k) = layout.index_of(&p.name) {
@@ -766,9 +847,19 @@ fn backcalc_with(
             starts.insert(0, v);
         }
     }
+    // Halton-spread starts of a rate per class would scatter the rates at random: the
+    // free form starts only from the D5 fits it is given.
+    let fitter = if free_form {
+        Fitter {
+            spread_starts: 0,
+            ..options.fitter
+        }
+    } else {
+        options.fitter
+    };
     let outcome = options
         .global
-        .fit(&options.fitter, &problem, &layout, &starts, observer);
+        .fit(&fitter, &problem, &layout, &starts, observer);
     let best = outcome.best();
     if let ConvergenceStatus::Failed(reason) = &best.status {
         return Err(FitError::StartFailed(reason.clone()));
@@ -795,6 +886,8 @@ fn backcalc_with(
         .map_err(FitError::StartFailed)?;
     let (rmse_pct, per_test_rmse) = passing_rmse_pct(data, &predictions);
     let parameters = estimates(&layout, &best.values, &[(&unc, 0)]);
+    // The penalty's share of the objective is not misfit: report the data's own.
+    let ssr = data_ssr(&problem, &best.values).unwrap_or(best.ssr);
     let (correlation_names, correlation) = merged_correlation(&layout, &[(&layout, &unc, 0)]);
     let mut notes = Vec::new();
     if let Some(g) = &outcome.global {
@@ -821,7 +914,7 @@ fn backcalc_with(
         correlation,
         status: best.status.clone(),
         objective: options.objective,
-        ssr: best.ssr,
+        ssr,
         rmse_pct,
         n_residuals: unc.n_residuals,
         dof: unc.dof,
@@ -838,6 +931,7 @@ fn backcalc_with(
             evaluations: evaluations(&outcome),
             failed_evaluations: failed(&outcome),
         },
+        free: None,
     })
 }
 
@@ -888,4 +982,209 @@ fn multiple_minima(
             sig(best.values[k])
         ),
     })
+}
+
+/// Sum of squares of the data's residuals of `problem` at `values`, without the model's
+/// penalty residuals (D23).
+fn data_ssr<M: ForwardModel>(problem: &BatchProblem<'_, M>, values: &[f64]) -> Option<f64> {
+    let mut ws = problem.workspace();
+    let mut r = vec![0.0; problem.n_residuals()];
+    evaluate(problem, values, &mut ws, &mut r).ok()?;
+    Some(r[..problem.layout.sites.len()].iter().map(|x| x * x).sum())
+}
+
+/// The free-form selection function (D23): D5 fitted first (its form chosen as
+/// [`SelectionChoice::Auto`] does), its rates per reference class and its D6 as the
+/// start; the free form fitted at every weight of [`SMOOTHNESS_GRID`] (each from the
+/// smoother one's optimum and from the D5 start) and cross-validated by leaving out each
+/// grinding time; the weight with the lowest held-out sum of squares refitted with the
+/// full uncertainty analysis.
+fn fit_free(
+    data: &FitData,
+    options: &FitOptions,
+    observer: Option<Observer<'_>>,
+) -> Result<FitResult, FitError> {
+    let form = SelectionForm::free_for(data);
+    let knots = form_knots(form);
+    // D5 beside it: the user's fixed D6 values apply to both, fixed rates only to the
+    // free form.
+    let d5_options = FitOptions {
+        selection: SelectionChoice::Auto,
+        fixed: options
+            .fixed
+            .iter()
+            .filter(|(name, _)| !is_free_rate(name, knots))
+            .cloned()
+            .collect(),
+        ..options.clone()
+    };
+    let d5 = fit_backcalc(data, &d5_options, None)?;
+    let d5_values = d5.values();
+    let rates = d5
+        .model
+        .rates(&d5_values, &data.reference)
+        .map_err(|e| FitError::StartFailed(e.to_string()))?;
+    let ns_d5 = d5.model.n_selection();
+    let mut start: Vec<f64> = rates[..knots].iter().map(|r| r.clamp(1e-8, 1e2)).collect();
+    start.extend_from_slice(&d5_values[ns_d5..]);
+    let mut starts = vec![start.clone()];
+    // D5's D6 may be bent to compromise with rates it cannot follow (on a bump of the
+    // rates, phi and gamma run to their bounds): the D5 rates with D6 at its defaults too.
+    let defaults = base_layout_defaults(data, options, form);
+    let mut v = start.clone();
+    v[knots..].copy_from_slice(&defaults[knots..]);
+    starts.push(v);
+    // The first-order rates of the feed classes (D4) where the data have them.
+    if let Some(a) = &d5.one_size {
+        let mut v = start.clone();
+        for f in &a.first_order {
+            if let Some(k) = (0..knots).find(|&k| {
+                (d5.model.class_size_mm(&data.reference, k) - f.size_mm).abs() <= 1e-9 * f.size_mm
+            }) {
+                v[k] = f.rate_per_min.clamp(1e-8, 1e2);
+            }
+        }
+        starts.push(v);
+    }
+    let base = AustinModel {
+        selection: form,
+        convention: options.convention,
+        fit_delta: options.fit_delta,
+        smoothness: 0.0,
+    };
+    let layout = apply_fixed(base.parameters(data), &options.fixed, form)?;
+    // The user's fixed values hold in every start.
+    for v in &mut starts {
+        for (k, p) in layout.parameters().iter().enumerate() {
+            if p.fixed {
+                v[k] = p.start;
+            }
+        }
+    }
+    let start = starts[0].clone();
+    let quick = Fitter {
+        spread_starts: 0,
+        parallel: false,
+        ..options.fitter
+    };
+    let mut trials = Vec::with_capacity(SMOOTHNESS_GRID.len());
+    let mut fits: Vec<Vec<f64>> = Vec::with_capacity(SMOOTHNESS_GRID.len());
+    let mut warm: Option<Vec<f64>> = None;
+    for &weight in &SMOOTHNESS_GRID {
+        let model = AustinModel {
+            smoothness: weight,
+            ..base
+        };
+        let problem =
+            BatchProblem::new(&model, data, options.objective).map_err(FitError::Options)?;
+        let mut these = starts.clone();
+        these.extend(warm.clone());
+        let best = quick.fit(&problem, &layout, &these, None).best().clone();
+        if !best.ssr.is_finite() {
+            continue;
+        }
+        let heldout = crossval::leave_one_time_out(
+            &model,
+            data,
+            &layout,
+            &best.values,
+            options.objective,
+            options.fitter.lm,
+        )
+        .map_err(FitError::StartFailed)?;
+        trials.push(SmoothnessTrial {
+            weight,
+            ssr: data_ssr(&problem, &best.values).unwrap_or(best.ssr),
+            heldout_ssr: heldout.ssr,
+            heldout_rmse_pct: heldout.rmse_pct,
+        });
+        warm = Some(best.values.clone());
+        fits.push(best.values);
+    }
+    let chosen = (0..trials.len())
+        .filter(|&k| trials[k].heldout_ssr.is_finite())
+        .min_by(|&a, &b| trials[a].heldout_ssr.total_cmp(&trials[b].heldout_ssr))
+        .ok_or_else(|| {
+            FitError::StartFailed(
+                "the free-form selection function could not be fitted at any roughness weight"
+                    .into(),
+            )
+        })?;
+    let chosen_weight = trials[chosen].weight;
+    let model = AustinModel {
+        smoothness: chosen_weight,
+        ..base
+    };
+    let mut result = backcalc_model(
+        data,
+        options,
+        model,
+        None,
+        observer,
+        vec![fits[chosen].clone(), start],
+    )?;
+    let mut notes: Vec<String> = data.notes.clone();
+    notes.push(format!(
+        "free-form selection function (D23): one rate per class, roughness weight {} chosen \
+         by leave-one-time-out cross-validation over {} weights (held-out RMSE {:.3} % \
+         passing, against {:.3} % at the smoothest weight); the D5 fit beside it has RMSE \
+         {:.3} %",
+        sig(chosen_weight),
+        trials.len(),
+        trials[chosen].heldout_rmse_pct,
+        trials[0].heldout_rmse_pct,
+        d5.rmse_pct
+    ));
+    notes.append(&mut result.notes);
+    result.notes = notes;
+    result
+        .flags
+        .extend(d5.one_size.iter().flat_map(|a| a.flags.iter().cloned()));
+    result.per_test = test_summaries(
+        data,
+        d5.one_size.as_ref(),
+        &result
+            .per_test
+            .iter()
+            .map(|t| t.rmse_pct)
+            .collect::<Vec<_>>(),
+    );
+    result.one_size = d5.one_size.clone();
+    result.free = Some(FreeSelection {
+        trials,
+        chosen_weight,
+        d5: Box::new(d5),
+    });
+    Ok(result)
+}
+
+/// Default values of the free form's parameters (D6 at its defaults, user-fixed values
+/// applied), or the model defaults if the fixed values do not apply.
+fn base_layout_defaults(data: &FitData, options: &FitOptions, form: SelectionForm) -> Vec<f64> {
+    let model = AustinModel {
+        selection: form,
+        convention: options.convention,
+        fit_delta: options.fit_delta,
+        smoothness: 0.0,
+    };
+    let params = model.parameters(data);
+    match apply_fixed(params.clone(), &options.fixed, form) {
+        Ok(layout) => layout.default_values(),
+        Err(_) => params.iter().map(|p| p.start).collect(),
+    }
+}
+
+/// Number of free rates of a free form (0 for D5).
+fn form_knots(form: SelectionForm) -> usize {
+    match form {
+        SelectionForm::Free { classes } => classes,
+        _ => 0,
+    }
+}
+
+/// Whether `name` is one of the `knots` free-form rates `S1`..`Sn`.
+fn is_free_rate(name: &str, knots: usize) -> bool {
+    name.strip_prefix('S')
+        .and_then(|k| k.parse::<usize>().ok())
+        .is_some_and(|k| (1..=knots).contains(&k))
 }

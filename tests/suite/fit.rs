@@ -1280,3 +1280,194 @@ mod data_selection {
         assert!(e.contains("no pure test of ore 'X'"), "{e}");
     }
 }
+
+/// The free-form selection function (D23, `--selection free`, issue 13): rates that do
+/// not follow D5 recovered within their intervals, the fit at the noise level, D5 beside
+/// it; and the bundled malachite tests (rates as published, with a drop steeper than D5).
+mod free_form {
+    use super::*;
+    use grindkin::synth::rng;
+    use rand::RngExt;
+
+    fn free() -> FitOptions {
+        FitOptions {
+            selection: SelectionChoice::Free,
+            ..FitOptions::default()
+        }
+    }
+
+    /// True rates per class of the 14-class series that D5 cannot follow: a power law
+    /// with, at random, a drop by 3-10 times below a random class (a change of breakage
+    /// mechanism), or a bump of 2-4 times around a random size.
+    fn kinked_rates(r: &mut grindkin::synth::Rng, classes: &SizeClasses) -> (Vec<f64>, String) {
+        let a = r.random_range(0.4..1.5);
+        let alpha = r.random_range(0.7..1.3);
+        let n = classes.n_classes() - 1;
+        let mut rates: Vec<f64> = (0..n)
+            .map(|k| a * classes.upper_size_mm(k).powf(alpha))
+            .collect();
+        let what = if r.random_range(0.0..1.0) < 0.5 {
+            let at = r.random_range(3..7usize);
+            let drop = r.random_range(3.0..10.0);
+            rates.iter_mut().skip(at).for_each(|s| *s /= drop);
+            format!("drop x{drop:.1} below class {at}")
+        } else {
+            let centre = r.random_range(0.3f64..2.0).ln();
+            let height = r.random_range(2.0..4.0);
+            for (k, s) in rates.iter_mut().enumerate() {
+                let u = classes.upper_size_mm(k).ln() - centre;
+                *s *= 1.0 + (height - 1.0) * (-(u * u) / (2.0 * 0.35f64.powi(2))).exp();
+            }
+            format!("bump x{height:.1} at {:.2} mm", centre.exp())
+        };
+        (rates, what)
+    }
+
+    #[test]
+    fn rates_that_do_not_follow_d5_are_recovered_within_their_intervals() {
+        let classes = SizeClasses::new(sqrt2_series(4.75, 0.075)).unwrap();
+        let mut r = rng(4077);
+        let cases = 16;
+        let (mut covered, mut total) = (0usize, 0usize);
+        let mut ratios = Vec::new();
+        let mut d5_ratios = Vec::new();
+        for case in 0..cases {
+            let (rates, what) = kinked_rates(&mut r, &classes);
+            let breakage = [
+                r.random_range(0.4..0.8),
+                r.random_range(0.6..1.3),
+                r.random_range(3.0..6.0),
+                0.0,
+            ];
+            let mut truth = rates.clone();
+            truth.extend(breakage);
+            let s = SyntheticStudy {
+                model: AustinModel {
+                    selection: SelectionForm::Free {
+                        classes: rates.len(),
+                    },
+                    ..AustinModel::default()
+                },
+                ..study(
+                    truth,
+                    SievingNoise {
+                        relative_sd: r.random_range(0.02..0.03),
+                        ..SievingNoise::default()
+                    },
+                )
+            };
+            let data = s.generate(5000 + case).unwrap();
+            let fit = fit_dataset(&data, &free(), None).unwrap();
+            assert!(fit.converged(), "case {case}: {:?}", fit.status);
+            let chosen = fit.free.as_ref().unwrap();
+            // Classes that ever hold material: the coarsest feed class down.
+            let mut missed = Vec::new();
+            for (k, rate) in rates.iter().enumerate().skip(1) {
+                let p = fit.parameter(&format!("S{}", k + 1)).unwrap();
+                let (lo, hi) = p.ci95.unwrap();
+                total += 1;
+                if (lo..=hi).contains(rate) {
+                    covered += 1;
+                } else {
+                    missed.push(format!("S{} {:.4} not in [{lo:.4}, {hi:.4}]", k + 1, rate));
+                }
+            }
+            let (_, exact) = s.truth_predictions().unwrap();
+            let (noise_level, _) = passing_rmse_pct(&data, &exact);
+            ratios.push(fit.rmse_pct / noise_level);
+            d5_ratios.push(chosen.d5.rmse_pct / noise_level);
+            println!(
+                "case {case} ({what}): RMSE {:.3} % (D5 {:.3} %), noise level {noise_level:.3} %, \
+                 weight {:.0e}; {}",
+                fit.rmse_pct,
+                chosen.d5.rmse_pct,
+                chosen.chosen_weight,
+                missed.join("; ")
+            );
+        }
+        let coverage = covered as f64 / total as f64;
+        let worst = ratios.iter().copied().fold(0.0, f64::max);
+        let mean = ratios.iter().sum::<f64>() / cases as f64;
+        let d5_mean = d5_ratios.iter().sum::<f64>() / cases as f64;
+        println!(
+            "coverage {covered}/{total} = {:.1} %; RMSE / noise level: mean {mean:.3}, worst \
+             {worst:.3} (D5 beside it: mean {d5_mean:.2})",
+            100.0 * coverage
+        );
+        assert!(coverage >= 0.90, "coverage {coverage}");
+        assert!(
+            worst < 1.15,
+            "a free-form fit stalled above the noise: {worst}"
+        );
+        assert!(
+            d5_mean > 1.5,
+            "the kinks were too mild to test anything: {d5_mean}"
+        );
+    }
+
+    /// The README's first job with `--selection free`: the malachite tests were made from
+    /// the thesis's published rates, which drop 5 and 10 times between neighbouring feed
+    /// classes, steeper than any D5 curve. D5 misfits them (alpha runs to 12, S at 0.1 mm
+    /// to 1e-16 /min); the free form must fit them at the noise level and hold the
+    /// published rates within its intervals.
+    #[test]
+    fn the_malachite_tests_are_fitted_at_the_noise_level() {
+        use grindkin::io::dataset::Dataset;
+        use grindkin::pbm::BatchGrinding;
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("ore-data/malachite");
+        let ds = Dataset::load(&dir).unwrap();
+        let data = FitData::from_dataset(&ds, &ScreenWeights::from_dataset(&ds), None).unwrap();
+        let fit = fit_dataset(&data, &free(), None).unwrap();
+        assert!(fit.converged(), "{:?}", fit.status);
+        let d5 = &fit.free.as_ref().unwrap().d5;
+        // The noise level: the generating model, from the measured feeds, against the data.
+        let (classes, rates, b) = grindkin::synth::recipes::malachite_truth();
+        assert_eq!(classes.sieves_mm(), data.reference.sieves_mm());
+        let truth = BatchGrinding::new(rates.clone(), b).unwrap();
+        let mut exact = Predictions::for_data(&data);
+        for (k, t) in data.tests.iter().enumerate() {
+            for (l, w) in truth
+                .solve(&t.feed, &t.times_min)
+                .unwrap()
+                .iter()
+                .enumerate()
+            {
+                exact.fractions_mut(k, l).copy_from_slice(w);
+            }
+        }
+        let (noise_level, _) = passing_rmse_pct(&data, &exact);
+        let inside: Vec<bool> = (0..rates.len() - 1)
+            .map(|k| {
+                let (lo, hi) = fit.parameter(&format!("S{}", k + 1)).unwrap().ci95.unwrap();
+                (lo..=hi).contains(&rates[k])
+            })
+            .collect();
+        let n_inside = inside.iter().filter(|&&i| i).count();
+        println!(
+            "malachite: free-form RMSE {:.3} %, D5 {:.3} %, noise level {noise_level:.3} %; \
+             published rates inside the 95 % intervals: {n_inside}/{} ({inside:?})",
+            fit.rmse_pct,
+            d5.rmse_pct,
+            inside.len()
+        );
+        // One D6 for every parent leaves the thesis's per-parent breakage (gamma 0.85-0.98,
+        // beta 5.1-5.5): 0.82 % even with the published rates and averages fixed.
+        assert!(
+            fit.rmse_pct <= 3.0 * noise_level,
+            "free form {} vs noise {noise_level}",
+            fit.rmse_pct
+        );
+        assert!(d5.rmse_pct > 3.0 * fit.rmse_pct, "D5 {}", d5.rmse_pct);
+        assert!(n_inside >= 11, "{inside:?}");
+        // Breakage as published (thesis averages 0.82 / 0.90 / 5.13, per class 0.81-0.83,
+        // 0.85-0.98, 5.1-5.5).
+        for (name, lo, hi) in [
+            ("phi", 0.78, 0.85),
+            ("gamma", 0.84, 0.98),
+            ("beta", 4.6, 5.6),
+        ] {
+            let v = fit.parameter(name).unwrap().value;
+            assert!((lo..=hi).contains(&v), "{name} = {v}");
+        }
+    }
+}

@@ -45,6 +45,9 @@ enum SelectionArg {
     Full,
     /// Pure power law S = a x^alpha.
     PowerLaw,
+    /// A free-form rate per class, held smooth by a roughness penalty whose weight is
+    /// chosen by cross-validation (D23); the D5 fit is reported beside it.
+    Free,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -157,6 +160,7 @@ fn options(args: &FitArgs) -> Result<FitOptions> {
             SelectionArg::Auto => SelectionChoice::Auto,
             SelectionArg::Full => SelectionChoice::Full,
             SelectionArg::PowerLaw => SelectionChoice::PowerLaw,
+            SelectionArg::Free => SelectionChoice::Free,
         },
         convention: match args.size_convention {
             ConventionArg::Upper => SizeConvention::UpperSize,
