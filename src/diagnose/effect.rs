@@ -20,6 +20,7 @@
 //! | `strength_distribution` | every class holds a weak share `f` breaking `rho` times faster than the rest (initial mean rate kept) | `f`, `rho` |
 //! | `non_normalizable_breakage` | D6 with `Phi_j = Phi (s_j/s_1)^-delta` | `delta` |
 //! | `coarse_abnormal_breakage` | D5's coarse-size factor `1 / (1 + (x/mu)^Lambda)` | `mu`, `lambda` |
+//! | `selection_shape` | a free-form rate per class held smooth by D23's roughness penalty (weight [`SHAPE_SMOOTHNESS`]) instead of D5 | one rate per reference class, replacing `a`, `alpha` (and `mu`, `lambda`) |
 //! | `chipping` | a surface-breakage rate `k_c` of every class whose chips land below a chip size `x_c` as `(x/x_c)^1` | `k_c`, `x_c` |
 //! | `blend_interaction` | blend components' rates scaled by an energy split and a pairwise excess efficiency ([`crate::blend`]) | `theta`, `beta_km` |
 
@@ -105,7 +106,7 @@ pub trait Effect: HiddenEffect + Send + Sync + std::fmt::Debug {
     }
 
     /// Changes the D5/D6 forms of the base model (step 1 of [`crate::diagnose::model`]).
-    fn configure(&self, _base: &mut AustinModel) {}
+    fn configure(&self, _base: &mut AustinModel, _data: &FitData) {}
 
     /// The effect's own parameters, beyond the base model's.
     fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
@@ -134,6 +135,7 @@ pub fn all_effects() -> Vec<&'static dyn Effect> {
         &CoarseAbnormalBreakage,
         &Chipping,
         &BlendInteraction,
+        &SelectionShape,
     ]
 }
 
@@ -344,7 +346,7 @@ impl Effect for NonNormalizableBreakage {
     fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
         !model.fit_delta && !effects.contains(&HiddenEffect::identifier(self))
     }
-    fn configure(&self, base: &mut AustinModel) {
+    fn configure(&self, base: &mut AustinModel, _data: &FitData) {
         base.fit_delta = true;
     }
     fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
@@ -387,13 +389,87 @@ impl Effect for CoarseAbnormalBreakage {
         model.selection == SelectionForm::PowerLaw
             && !effects.contains(&HiddenEffect::identifier(self))
     }
-    fn configure(&self, base: &mut AustinModel) {
+    fn configure(&self, base: &mut AustinModel, _data: &FitData) {
         base.selection = SelectionForm::Full;
     }
     fn null_values(&self, data: &FitData) -> Vec<(&'static str, f64)> {
         // The factor (x/mu)^Lambda is below 1e-20 at every class with mu at its upper
         // bound (10 x the top size) and Lambda = 20.
         vec![("mu", 10.0 * data.reference.top_mm()), ("lambda", 20.0)]
+    }
+}
+
+/// Roughness weight of the free-form selection function of `selection_shape` (D23) in
+/// the diagnosis [-]. `grindkin fit --selection free` chooses its weight by
+/// cross-validation; the diagnosis fixes it, so a candidate costs one refit: on the
+/// malachite tests and on 16 kinked-rate programmes the cross-validated weights lay
+/// between 1e-7 and 1e-3 with held-out errors within 1 % of each other, and 1e-4 sits
+/// inside that range.
+pub const SHAPE_SMOOTHNESS: f64 = 1e-4;
+
+/// `selection_shape`: the rates do not follow D5. Replaces D5 by a free-form rate per
+/// class (D23): the effect is named, not explained, so the report says where the rates
+/// depart from D5.
+#[derive(Debug, Clone, Copy)]
+pub struct SelectionShape;
+
+/// Hidden in synthetic data as: a power-law ore whose rates drop 3-8 times below a
+/// random class between the second and the eighth (a change of breakage mechanism), or
+/// rise by a bump of 2-4 times (Gaussian in `ln x`, width 0.35) around a random size
+/// between 0.5 and 2.5 mm.
+impl HiddenEffect for SelectionShape {
+    fn identifier(&self) -> &'static str {
+        "selection_shape"
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        let ore = draw.ore(false);
+        let system = ore.system(draw.classes())?;
+        let classes = draw.classes().clone();
+        let mut rates = system.selection_rates().to_vec();
+        let n = rates.len() - 1;
+        let parameters = if draw.uniform(0.0, 1.0) < 0.5 {
+            let below = draw.uniform(2.0, 9.0).floor() as usize;
+            let factor = draw.uniform(3.0, 8.0);
+            rates[below..n].iter_mut().for_each(|s| *s /= factor);
+            format!("shape = \"drop\"\nbelow_class = {below}\nfactor = {factor:.6}\n")
+        } else {
+            let centre_mm = draw.uniform(0.5f64.ln(), 2.5f64.ln()).exp();
+            let height = draw.uniform(2.0, 4.0);
+            for (k, s) in rates[..n].iter_mut().enumerate() {
+                let u = (classes.upper_size_mm(k) / centre_mm).ln() / 0.35;
+                *s *= 1.0 + (height - 1.0) * (-0.5 * u * u).exp();
+            }
+            format!("shape = \"bump\"\ncentre_mm = {centre_mm:.6}\nfactor = {height:.6}\n")
+        };
+        let model = BatchGrinding::new(rates, system.breakage().clone())?;
+        Ok(Hidden::Ore {
+            ore,
+            model: Box::new(FirstOrder(model)),
+            parameters,
+        })
+    }
+}
+
+impl Effect for SelectionShape {
+    fn explanation(&self) -> &'static str {
+        "the rates do not follow D5: they change with size in a way no power law with a \
+         coarse-size bend can follow (a change of breakage mechanism or of mineralogy \
+         between sizes); the rates per class are reported instead of a law"
+    }
+    fn extension(&self) -> &'static str {
+        "a free-form rate S_k per class, held smooth in ln S against ln x by D23's roughness \
+         penalty"
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::rate_roughness(evidence)
+    }
+    fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
+        !matches!(model.selection, SelectionForm::Free { .. })
+            && !effects.contains(&HiddenEffect::identifier(self))
+    }
+    fn configure(&self, base: &mut AustinModel, data: &FitData) {
+        base.selection = SelectionForm::free_for(data);
+        base.smoothness = SHAPE_SMOOTHNESS;
     }
 }
 

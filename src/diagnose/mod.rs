@@ -465,8 +465,13 @@ fn run_stages<'a>(
         on_top.push(j.effect.identifier());
         current_heldout = j.heldout;
         let more = match &mut stage {
-            Stage::Ore { model, values, .. } => {
-                *model = model.with(j.effect);
+            Stage::Ore {
+                model,
+                values,
+                data: stage_data,
+                ..
+            } => {
+                *model = model.with(j.effect, stage_data);
                 *values = cand.fit().values.clone();
                 true
             }
@@ -618,7 +623,7 @@ pub fn diagnose(
         .collect();
     let mut outcomes: Vec<GroupOutcome> = Vec::new();
     for (ore, data, fit) in &ore_data {
-        let model = EffectModel::new(baseline_model(), vec![]);
+        let model = EffectModel::new(baseline_model(), vec![], data);
         let current = select::current_ore(data, &model, &fit.values(), settings)?;
         let stage = Stage::Ore {
             ore: ore.clone(),
@@ -662,7 +667,7 @@ pub fn diagnose(
                         let mut model = baseline_model();
                         for e in &outcome.found {
                             if let Some(x) = effect_by_identifier(e.effect) {
-                                x.configure(&mut model);
+                                x.configure(&mut model, data);
                             }
                         }
                         austin_result(fit, model, f)
@@ -777,13 +782,13 @@ pub fn diagnose(
         )),
         (true, true) => notes.push(format!(
             "no effect is significant ({rule}), yet the baseline leaves {:.1} x the noise \
-             variance: the data hold a misfit none of the six effects describes (see where it \
+             variance: the data hold a misfit none of the candidate effects describes (see where it \
              disagrees)",
             after.variance_ratio
         )),
         (false, true) => notes.push(format!(
             "the final model still leaves {:.1} x the noise variance: the data hold something \
-             the effects found do not describe. They are the best of the six, not necessarily \
+             the effects found do not describe. They are the best of the candidates, not necessarily \
              the physics: the last one may be standing in for it (check the flags of its \
              parameters, e.g. values outside the range of ores)",
             after.variance_ratio

@@ -48,20 +48,20 @@ pub struct EffectModel<'e> {
 }
 
 impl<'e> EffectModel<'e> {
-    /// `base` with `effects` added (each configures the base first).
-    pub fn new(mut base: AustinModel, effects: Vec<&'e dyn Effect>) -> Self {
+    /// `base` with `effects` added (each configures the base first, for `data`).
+    pub fn new(mut base: AustinModel, effects: Vec<&'e dyn Effect>, data: &FitData) -> Self {
         for e in &effects {
-            e.configure(&mut base);
+            e.configure(&mut base, data);
         }
         Self { base, effects }
     }
 
     /// This model with `effect` added on top.
-    pub fn with(&self, effect: &'e dyn Effect) -> Self {
+    pub fn with(&self, effect: &'e dyn Effect, data: &FitData) -> Self {
         let mut effects = self.effects.clone();
         effects.push(effect);
         let mut base = self.base;
-        effect.configure(&mut base);
+        effect.configure(&mut base, data);
         Self { base, effects }
     }
 

@@ -468,7 +468,7 @@ pub fn extend_ore<'a>(
     if !effect.applies_to(&model.base, &model.identifiers()) {
         return Ok(None);
     }
-    let extended = model.with(effect);
+    let extended = model.with(effect, data);
     let current = model.parameters(data);
     let params = extended.parameters(data);
     let mut start: Vec<f64> = params.iter().map(|p| p.start).collect();

@@ -15,6 +15,7 @@
 //! | `non_normalizable_breakage` | BII curves of different feeds do not collapse on `x_i/x_j` | slope of `ln B_ij` against the parent size at equal size ratios (D7) |
 //! | `coarse_abnormal_breakage` | the coarsest feed breaks slower than the power law through the finer feeds | its D4 rate over the extrapolated power law |
 //! | `chipping` | an excess of fines that the current B does not make: the fitted model absorbs part of the early excess in a richer fine branch of D6, so what remains is a contrast in time, the pan over-predicted at the first analyses and under-predicted at the late ones | per test, the pan's mean D8 residual (noise units) after 10 min minus that up to 2 min |
+//! | `selection_shape` | the first-order rates of the feeds depart from every smooth curve of `ln S` against `ln x` (D5 bends once, smoothly) | largest residual, in standard errors, of a parabola in `ln S`-`ln x` through the D4 rates (4 or more feeds) |
 //! | `blend_interaction` | the blends differ from the mass-weighted PSDs of their ores | RMS of the blends' D8 residuals of the additive model over the noise |
 
 use crate::fit::data::FitData;
@@ -369,6 +370,65 @@ pub fn rate_bend(ev: &Evidence<'_>) -> Signature {
             } else {
                 ""
             }
+        ),
+    }
+}
+
+/// `selection_shape`: the first-order rates (D4) of the feeds against a parabola in
+/// `ln S`-`ln x`, the smoothest curve with D5's single bend: its largest residual in
+/// standard errors of the rates (at least 2 % each, the repeatability of a D4 slope).
+/// Needs four feed sizes or more (a parabola passes through three).
+pub fn rate_roughness(ev: &Evidence<'_>) -> Signature {
+    const NAME: &str = "first_order_rates_off_a_smooth_curve";
+    let Some(a) = ev.one_size else {
+        return Signature::absent(NAME, "no mono-sized feeds: no first-order rates");
+    };
+    let pts: Vec<(f64, f64, f64)> = a
+        .first_order
+        .iter()
+        .filter(|f| f.rate_per_min > 0.0)
+        .map(|f| {
+            (
+                f.size_mm.ln(),
+                f.rate_per_min.ln(),
+                (f.rate_stderr.unwrap_or(0.0) / f.rate_per_min).max(0.02),
+            )
+        })
+        .collect();
+    if pts.len() < 4 {
+        return Signature::absent(
+            NAME,
+            "fewer than 4 feed sizes: any three rates lie on a parabola",
+        );
+    }
+    // Weighted least squares of ln S = c0 + c1 u + c2 u^2 (normal equations, 3 x 3).
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut v = nalgebra::Vector3::<f64>::zeros();
+    for &(u, y, se) in &pts {
+        let row = nalgebra::Vector3::new(1.0, u, u * u);
+        let w = 1.0 / (se * se);
+        m += w * row * row.transpose();
+        v += w * y * row;
+    }
+    let Some(c) = m.lu().solve(&v) else {
+        return Signature::absent(NAME, "the feed sizes do not define a parabola");
+    };
+    let (worst, z) = pts
+        .iter()
+        .map(|&(u, y, se)| (u, (y - (c[0] + c[1] * u + c[2] * u * u)) / se))
+        .max_by(|p, q| p.1.abs().total_cmp(&q.1.abs()))
+        .expect("four or more points");
+    Signature {
+        statistic: NAME,
+        value: z,
+        strength: z.abs(),
+        present: z.abs() > PRESENT,
+        text: format!(
+            "the first-order rate of the {} mm feed lies {:.1} standard errors off the smoothest \
+             curve D5 could bend through the {} feeds' rates",
+            fmt_size(worst.exp()),
+            z,
+            pts.len()
         ),
     }
 }
