@@ -920,13 +920,12 @@ mod tests {
         values.extend([0.7, 0.8, 4.0, 0.0]);
         let other = data.classes(1);
         let rates = model.rates_on(&values, other, &data.reference).unwrap();
-        for k in 0..other.n_classes() - 1 {
+        for (k, rate) in rates.iter().enumerate().take(other.n_classes() - 1) {
             let x = other.upper_size_mm(k);
+            let expected = x * x / 1f64.exp();
             assert!(
-                (rates[k] / (x * x / 1f64.exp()) - 1.0).abs() < 1e-12,
-                "class {k}: {} vs {}",
-                rates[k],
-                x * x / 1f64.exp()
+                (rate / expected - 1.0).abs() < 1e-12,
+                "class {k}: {rate} vs {expected}"
             );
         }
         assert_eq!(rates[other.n_classes() - 1], 0.0);
