@@ -105,6 +105,14 @@ pub trait Effect: HiddenEffect + Send + Sync + std::fmt::Debug {
         !effects.contains(&HiddenEffect::identifier(self))
     }
 
+    /// Whether this effect's extension contains the effect `other`'s as a special case
+    /// (the free-form selection function has every bend of D5's coarse-size factor). A
+    /// diagnosis names the more general one only if it beats the special case by the
+    /// acceptance test itself. Default: no.
+    fn generalises(&self, _other: &str) -> bool {
+        false
+    }
+
     /// Changes the D5/D6 forms of the base model (step 1 of [`crate::diagnose::model`]).
     fn configure(&self, _base: &mut AustinModel, _data: &FitData) {}
 
@@ -466,6 +474,9 @@ impl Effect for SelectionShape {
     fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
         !matches!(model.selection, SelectionForm::Free { .. })
             && !effects.contains(&HiddenEffect::identifier(self))
+    }
+    fn generalises(&self, other: &str) -> bool {
+        other == HiddenEffect::identifier(&CoarseAbnormalBreakage)
     }
     fn configure(&self, base: &mut AustinModel, data: &FitData) {
         base.selection = SelectionForm::free_for(data);

@@ -46,7 +46,7 @@ use crate::blend::fit::blend_data;
 use crate::diagnose::disagreement::Panel;
 use crate::fit::data::{FitData, FitError, ScreenWeights};
 use crate::fit::lsq::Fitter;
-use crate::fit::model::{AustinModel, SelectionForm};
+use crate::fit::model::{AustinModel, ForwardModel, SelectionForm};
 use crate::fit::params::Parameter;
 use crate::fit::uncertainty::Flag;
 use crate::fit::workflow::{
@@ -388,17 +388,54 @@ fn run_stages<'a>(
         let current_score = current_heldout
             .as_ref()
             .map(|h| select::score(h, current.fit().n_residuals, current.fit().n_free));
-        let winner = judged
+        let refusals: Vec<Option<String>> = judged
+            .iter()
+            .map(|j| refusal(j, current.fit(), &data))
+            .collect();
+        let eligible: Vec<usize> = judged
             .iter()
             .enumerate()
-            .filter_map(|(k, j)| j.score.map(|s| (k, s)))
-            .filter(|(_, s)| current_score.is_some_and(|c| *s < c))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(k, _)| k);
+            .filter(|(k, _)| refusals[*k].is_none())
+            .filter(|(_, j)| {
+                j.score
+                    .is_some_and(|s| current_score.is_some_and(|c| s < c))
+            })
+            .map(|(k, _)| k)
+            .collect();
+        let mut winner = eligible.iter().copied().min_by(|&a, &b| {
+            let score = |k: usize| judged[k].score.unwrap_or(f64::INFINITY);
+            score(a).total_cmp(&score(b))
+        });
+        // Parsimony: a more general extension wins over an eligible special case of it
+        // only if it passes the acceptance test against that special case too.
+        let mut displaced: Option<(usize, &'static str)> = None;
+        if let Some(w) = winner {
+            let simpler = eligible.iter().copied().find(|&k| {
+                judged[w].effect.generalises(judged[k].effect.identifier())
+                    && match (&judged[k].fitted, &judged[w].fitted) {
+                        (Ok(special), Ok(general)) => {
+                            !select::judge(&data, special.fit(), general.fit(), settings)
+                                .significant
+                        }
+                        _ => false,
+                    }
+            });
+            if let Some(k) = simpler {
+                displaced = Some((w, judged[k].effect.identifier()));
+                winner = simpler;
+            }
+        }
         stage_predictions.push(current.fit().predictions.clone());
         for (k, j) in judged.iter().enumerate() {
             let accepted = winner == Some(k);
-            let verdict = verdict(j, accepted, current_score, settings);
+            let verdict = match (&refusals[k], j.score, current_score, displaced) {
+                (_, _, _, Some((d, special))) if d == k => format!(
+                    "scores best out of sample, but its special case {special} explains the \
+                     data as well (not significant against it), so the simpler one is named"
+                ),
+                (Some(why), Some(s), Some(c), _) if s < c => why.clone(),
+                _ => verdict(j, accepted, current_score, settings),
+            };
             let (rmse_pct, status) = match &j.fitted {
                 Ok(c) => (c.fit().rmse_pct, c.fit().status.clone()),
                 Err(e) => (f64::NAN, format!("refit failed: {e}")),
@@ -481,6 +518,67 @@ fn run_stages<'a>(
         if !more {
             break;
         }
+        // Stepwise both ways: an earlier effect that the new one makes redundant leaves.
+        if let Stage::Ore {
+            model,
+            values,
+            data: stage_data,
+            ..
+        } = &mut stage
+        {
+            loop {
+                let earlier: Vec<&'static str> = found
+                    .iter()
+                    .take(found.len().saturating_sub(1))
+                    .map(|f| f.effect)
+                    .collect();
+                let history: Vec<(String, f64)> = found
+                    .iter()
+                    .flat_map(|f| f.model_parameters.iter().map(|p| (p.name.clone(), p.value)))
+                    .collect();
+                let Some((k, reduced, why)) = redundant_effect(
+                    stage_data,
+                    model,
+                    current.as_ref(),
+                    &earlier,
+                    &history,
+                    settings,
+                )?
+                else {
+                    break;
+                };
+                let gone = found.remove(k);
+                on_top.retain(|e| *e != gone.effect);
+                records.push(dropped_record(
+                    group,
+                    level,
+                    &on_top,
+                    &gone,
+                    reduced.fit(),
+                    why,
+                ));
+                let effects: Vec<&'a dyn Effect> = model
+                    .effects
+                    .iter()
+                    .copied()
+                    .filter(|e| e.identifier() != gone.effect)
+                    .collect();
+                *model = EffectModel::new(baseline_model(), effects, stage_data);
+                *values = reduced.fit().values.clone();
+                // The last effect's model (what a blend stage takes over) is now the
+                // reduced one.
+                if let Some(last) = found.last_mut() {
+                    let e = reduced.estimates()?;
+                    last.model_parameters = e.parameters;
+                    last.model_correlation_names = e.correlation_names;
+                    last.model_correlation = e.correlation;
+                    last.flags = e.flags;
+                    last.rmse_after_pct = reduced.fit().rmse_pct;
+                }
+                current = reduced;
+                current_heldout = None;
+            }
+        }
     }
     Ok(GroupOutcome {
         stage_predictions,
@@ -502,6 +600,147 @@ fn run_stages<'a>(
         baseline_description: baseline.description.clone(),
         final_description: current.fit().description.clone(),
     })
+}
+
+/// Why a candidate that passed the screen and scores better out of sample is still
+/// refused, if it is: an own parameter stuck on a bound of its range (a failed
+/// extension: the form is bent to its limit to follow something else, not a finding), or
+/// a fit that lowers the objective but raises the RMSE of cumulative passing (the
+/// reported gap must never grow).
+fn refusal(j: &Judged<'_>, current: &ModelFit, data: &FitData) -> Option<String> {
+    let c = j.fitted.as_ref().ok()?;
+    let fit = c.fit();
+    for own in j.effect.parameters(data) {
+        let Some(k) = fit.parameters.iter().position(|p| p.name == own.name) else {
+            continue;
+        };
+        let p = &fit.parameters[k];
+        if p.fixed {
+            continue;
+        }
+        let theta = p.transform.to_internal(fit.values[k]);
+        if theta.abs() > crate::fit::uncertainty::AT_BOUND_THETA {
+            let (lo, hi) = p.transform.bounds();
+            return Some(format!(
+                "failed extension: {} = {} is stuck on a bound of its range ({lo}, {hi}), so \
+                 the form is bent to its limit rather than describing the data",
+                p.name,
+                crate::fit::uncertainty::sig(fit.values[k])
+            ));
+        }
+    }
+    if fit.rmse_pct > current.rmse_pct {
+        return Some(format!(
+            "lowers the objective but raises the RMSE of cumulative passing ({:.3} % against \
+             {:.3} %)",
+            fit.rmse_pct, current.rmse_pct
+        ));
+    }
+    None
+}
+
+/// Of the `earlier` effects (those found before the last one), the first that no longer
+/// earns its place in `model` (the current model `current`): the model without it,
+/// refitted from the current values (missing ones from `history`, parameter values of
+/// earlier models by name, later entries first), is not significantly worse by
+/// [`select::judge`] or no worse out of sample. Returns its index in `earlier`, the
+/// reduced fit and why.
+#[allow(clippy::type_complexity)]
+fn redundant_effect<'a>(
+    data: &'a FitData,
+    model: &EffectModel<'a>,
+    current: &(dyn Candidate<'a> + 'a),
+    earlier: &[&'static str],
+    history: &[(String, f64)],
+    settings: &Settings,
+) -> Result<Option<(usize, Box<dyn Candidate<'a> + 'a>, String)>, DiagnoseError> {
+    let by_name: Vec<(String, f64)> = history
+        .iter()
+        .cloned()
+        .chain(
+            current
+                .fit()
+                .parameters
+                .iter()
+                .zip(&current.fit().values)
+                .map(|(p, &v)| (p.name.clone(), v)),
+        )
+        .collect();
+    for (k, gone) in earlier.iter().enumerate() {
+        let effects: Vec<&'a dyn Effect> = model
+            .effects
+            .iter()
+            .copied()
+            .filter(|e| e.identifier() != *gone)
+            .collect();
+        let reduced = EffectModel::new(baseline_model(), effects, data);
+        let params = reduced.parameters(data);
+        let values: Vec<f64> = params
+            .iter()
+            .map(|p| {
+                by_name
+                    .iter()
+                    .rev()
+                    .find(|(n, _)| *n == p.name)
+                    .map_or(p.start, |(_, v)| *v)
+            })
+            .collect();
+        let Ok(fit) = select::current_ore(data, &reduced, &values, settings) else {
+            continue;
+        };
+        let cmp = select::judge(data, fit.fit(), current.fit(), settings);
+        let why = if !cmp.significant {
+            Some(format!(
+                "dropped: with the later effects in the model it is no longer significant \
+                 (F = {:.2}, p = {:.1e}, removes {:.1} % of the sum of squares)",
+                cmp.f_statistic,
+                cmp.p_value,
+                100.0 * cmp.gain
+            ))
+        } else {
+            let with = current.heldout(settings)?;
+            let without = fit.heldout(settings)?;
+            let s_with = select::score(&with, current.fit().n_residuals, current.fit().n_free);
+            let s_without = select::score(&without, fit.fit().n_residuals, fit.fit().n_free);
+            (s_without <= s_with).then(|| {
+                format!(
+                    "dropped: with the later effects in the model it no longer predicts better \
+                     out of sample (leave-one-time-out AICc {s_without:.1} without it, \
+                     {s_with:.1} with it)"
+                )
+            })
+        };
+        if let Some(why) = why {
+            return Ok(Some((k, fit, why)));
+        }
+    }
+    Ok(None)
+}
+
+/// The record of an effect dropped by the backward step.
+fn dropped_record(
+    group: &str,
+    level: usize,
+    on_top: &[&'static str],
+    gone: &FoundEffect,
+    reduced: &ModelFit,
+    why: String,
+) -> CandidateRecord {
+    CandidateRecord {
+        effect: gone.effect,
+        group: group.to_string(),
+        stage: level,
+        on_top_of: on_top.to_vec(),
+        rmse_pct: reduced.rmse_pct,
+        heldout_rmse_pct: None,
+        score: None,
+        current_score: None,
+        comparison: gone.comparison,
+        accepted: false,
+        signature: Signature::pending(),
+        verdict: why,
+        status: reduced.status.clone(),
+    }
 }
 
 /// Why a candidate was or was not accepted, in words.
@@ -809,4 +1048,107 @@ pub fn diagnose(
         notes,
         misfit_left,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diagnose::effect::{CoarseAbnormalBreakage, FinesCushioning, SelectionShape};
+    use crate::io::atomic::Overwrite;
+    use crate::synth::hidden::hidden_effect_dataset;
+
+    /// Rates that do not follow D5 (seed 3 of `selection_shape`'s generator), as fit data.
+    fn shape_data(dir: &std::path::Path) -> FitData {
+        hidden_effect_dataset(Some(&SelectionShape), 3)
+            .unwrap()
+            .write(dir, Overwrite::Refuse)
+            .unwrap();
+        let ds = Dataset::load(dir).unwrap();
+        FitData::from_dataset(&ds, &ScreenWeights::from_dataset(&ds), None).unwrap()
+    }
+
+    /// `model` fitted to `data` from the free-form fit's values (parameters it lacks at
+    /// their null or default values).
+    fn fitted<'a>(
+        data: &'a FitData,
+        model: &EffectModel<'a>,
+        settings: &Settings,
+    ) -> Box<dyn Candidate<'a> + 'a> {
+        let free = fit_dataset(
+            data,
+            &FitOptions {
+                selection: SelectionChoice::Free,
+                ..FitOptions::default()
+            },
+            None,
+        )
+        .unwrap();
+        let nulls: Vec<(&str, f64)> = model
+            .effects
+            .iter()
+            .flat_map(|e| e.null_values(data))
+            .collect();
+        let values: Vec<f64> = model
+            .parameters(data)
+            .iter()
+            .map(|p| {
+                free.parameter(&p.name)
+                    .map(|e| e.value)
+                    .or_else(|| nulls.iter().find(|(n, _)| *n == p.name).map(|(_, v)| *v))
+                    .unwrap_or(p.start)
+            })
+            .collect();
+        select::current_ore(data, model, &values, settings).unwrap()
+    }
+
+    #[test]
+    fn an_earlier_effect_the_later_one_contains_is_dropped_and_a_needed_one_stays() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = shape_data(&tmp.path().join("shape"));
+        let settings = Settings::default();
+        // coarse_abnormal_breakage, then selection_shape on top: the free form has every
+        // bend of D5's coarse-size factor, so the first one no longer earns its place.
+        let both = EffectModel::new(
+            baseline_model(),
+            vec![&CoarseAbnormalBreakage, &SelectionShape],
+            &data,
+        );
+        let current = fitted(&data, &both, &settings);
+        let (k, reduced, why) = redundant_effect(
+            &data,
+            &both,
+            current.as_ref(),
+            &["coarse_abnormal_breakage"],
+            &[],
+            &settings,
+        )
+        .unwrap()
+        .expect("coarse_abnormal_breakage is redundant under selection_shape");
+        assert_eq!(k, 0);
+        assert!(why.starts_with("dropped"), "{why}");
+        assert!(
+            reduced.fit().rmse_pct <= current.fit().rmse_pct * 1.01,
+            "{} vs {}",
+            reduced.fit().rmse_pct,
+            current.fit().rmse_pct
+        );
+        // selection_shape, then fines cushioning on top (not in these data): the free
+        // form is what fits them, so it stays.
+        let needed = EffectModel::new(
+            baseline_model(),
+            vec![&SelectionShape, &FinesCushioning],
+            &data,
+        );
+        let current = fitted(&data, &needed, &settings);
+        let kept = redundant_effect(
+            &data,
+            &needed,
+            current.as_ref(),
+            &["selection_shape"],
+            &[],
+            &settings,
+        )
+        .unwrap();
+        assert!(kept.is_none(), "{:?}", kept.map(|k| k.2));
+    }
 }

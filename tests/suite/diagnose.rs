@@ -1,6 +1,6 @@
 //! `grindkin diagnose` (issue 6), end to end.
 //!
-//! - `detection`: the acceptance test. For each of the six effects of docs/theory.md §6, 20
+//! - `detection`: the acceptance test. For each of the seven effects of docs/theory.md §6, 20
 //!   datasets hiding it (random parameters, seeds 1-20, 2.5 % sieving noise and sample
 //!   losses), and 20 clean controls: the workflow must name the hidden effect (and nothing
 //!   else) in at least 18 of 20 cases, `none` in at least 18 of 20 controls with never a
@@ -318,13 +318,14 @@ mod cli {
         crate::support::json_of(&["diagnose", dataset.to_str().unwrap(), "--json"])
     }
 
-    const IDENTIFIERS: [&str; 6] = [
+    const IDENTIFIERS: [&str; 7] = [
         "fines_cushioning",
         "strength_distribution",
         "non_normalizable_breakage",
         "coarse_abnormal_breakage",
         "chipping",
         "blend_interaction",
+        "selection_shape",
     ];
 
     /// The keys of issue 6, with their types, common to every diagnosis.
@@ -578,19 +579,30 @@ mod bundled {
     }
 
     #[test]
-    fn malachite_peaks_at_2_mm_and_the_rest_is_reported_as_unexplained() {
+    fn malachite_rates_do_not_follow_d5_and_the_rest_is_reported_as_unexplained() {
         let d = diagnosis_of("malachite");
-        // The thesis's "optimum feed size": rates peak at 2 mm.
-        assert_eq!(d.effect(), "coarse_abnormal_breakage");
+        // The published rates drop 5 and 10 times between neighbouring feed classes: no
+        // D5 curve follows them (coarse_abnormal_breakage needs alpha = 12, 4.4 % RMSE).
+        assert_eq!(d.effect(), "selection_shape");
         let first = &d.effects[0];
-        let mu = first.parameters.iter().find(|p| p.name == "mu").unwrap();
-        assert!((1.7..2.36).contains(&mu.value), "mu {}", mu.value);
-        // Following the drop 0.534 -> 0.055 1/min takes a size exponent no ore has, and the
-        // tabulated truth is no D5 curve: the tool says both instead of claiming a fit.
-        assert!(first
-            .flags
+        // The free-form rates peak in the -2.00+1.70 mm class (the thesis's "optimum
+        // feed size", 2.892 1/min published).
+        let rates: Vec<(usize, f64)> = first
+            .parameters
             .iter()
-            .any(|f| f.kind == FlagKind::Atypical && f.parameters == ["alpha"]));
+            .filter_map(|p| Some((p.name.strip_prefix('S')?.parse().ok()?, p.value)))
+            .collect();
+        assert_eq!(rates.len(), 13, "{rates:?}");
+        let (peak, value) = rates
+            .iter()
+            .copied()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        assert_eq!(peak, 3, "{rates:?}");
+        assert!((2.7..3.1).contains(&value), "{value}");
+        assert!(d.final_rmse_pct < 1.0, "{}", d.final_rmse_pct);
+        // One D6 for every parent cannot follow the thesis's per-parent breakage: the
+        // tool says so instead of claiming a fit.
         assert!(d.misfit_left, "variance ratio {}", d.after.variance_ratio);
         assert!(d.notes.iter().any(|n| n.contains("standing in")));
     }
