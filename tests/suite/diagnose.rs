@@ -529,7 +529,6 @@ mod bundled {
     //! The bundled reconstructed datasets, whose generating truth is known (truth.toml).
     use crate::support::bundled;
     use grindkin::diagnose::{diagnose, DiagnoseOptions};
-    use grindkin::fit::FlagKind;
     use grindkin::io::dataset::Dataset;
 
     fn diagnosis_of(name: &str) -> grindkin::diagnose::Diagnosis {
