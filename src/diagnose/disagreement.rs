@@ -114,6 +114,10 @@ pub struct Disagreement {
     pub p_value: f64,
     /// Whether the residuals are consistent with the noise at [`NOISE_TEST_LEVEL`].
     pub consistent_with_noise: bool,
+    /// RMSE of cumulative % passing over the RMSE the noise alone would leave at the
+    /// same sieves and times (from [`passing_sd_pct`]) [-]: the yardstick of a
+    /// gap closed to the noise (at most 1.5).
+    pub passing_rmse_ratio: f64,
     /// Regions beyond [`REGION_Z`], worst first.
     pub regions: Vec<Region>,
     /// The maps, one per test.
@@ -255,6 +259,7 @@ pub fn disagreement(
         .unwrap_or(f64::NAN);
     let mut maps = Vec::new();
     let mut regions = Vec::new();
+    let (mut all_squares, mut expected) = (0.0, 0.0);
     for panel in panels {
         for (k, t) in panel.data.tests.iter().enumerate() {
             let classes = panel.data.classes(k);
@@ -277,6 +282,8 @@ pub fn disagreement(
                     z[s][l] = r / sd.max(1e-9);
                     squares += r * r;
                     count += 1;
+                    all_squares += r * r;
+                    expected += sd * sd;
                 }
             }
             regions.extend(test_regions(panel, k, &residual, &z));
@@ -296,6 +303,11 @@ pub fn disagreement(
         variance_ratio,
         p_value,
         consistent_with_noise: p_value >= NOISE_TEST_LEVEL,
+        passing_rmse_ratio: if expected > 0.0 {
+            (all_squares / expected).sqrt()
+        } else {
+            f64::NAN
+        },
         regions,
         maps,
     }

@@ -185,9 +185,11 @@ pub struct Diagnosis {
     /// Notes about choices made.
     pub notes: Vec<String>,
     /// Whether the final model still fails the noise test with a residual variance above
-    /// [`UNEXPLAINED_VARIANCE_RATIO`] x the noise: a misfit the effects found (or none)
-    /// do not explain, so the named effects may be stand-ins for something outside the
-    /// six of docs/theory.md §6.
+    /// [`UNEXPLAINED_VARIANCE_RATIO`] x the noise, or an RMSE of cumulative passing above
+    /// [`UNEXPLAINED_RMSE_RATIO`] x the noise's: a misfit the effects found (or none) do
+    /// not explain, so the named effects may be stand-ins for something outside the
+    /// effects of docs/theory.md §6. The notes then say "unexplained" and where the
+    /// largest disagreements sit.
     pub misfit_left: bool,
 }
 
@@ -195,6 +197,14 @@ pub struct Diagnosis {
 /// failed noise test) a misfit is reported as left unexplained: 2.25, an RMSE of 1.5 x
 /// the noise, the issue's own yardstick of a closed gap.
 pub const UNEXPLAINED_VARIANCE_RATIO: f64 = 2.25;
+
+/// RMSE of cumulative % passing of the final model over the RMSE the noise alone would
+/// leave ([`Disagreement::passing_rmse_ratio`]) above which (with a failed noise test) a
+/// misfit is reported as left unexplained: the issue's 1.5. The D8 variance ratio alone
+/// can stay below 2.25 while the passing RMSE is twice the noise's (a time-factor slowdown
+/// fitted by fines cushioning: 2.18 and 2.13), because D8 weighs the fine screens where the
+/// passing misfit is small.
+pub const UNEXPLAINED_RMSE_RATIO: f64 = 1.5;
 
 impl Diagnosis {
     /// The first effect found, or `none`.
@@ -1006,8 +1016,16 @@ pub fn diagnose(
         effects.extend(o.found);
         candidates.extend(o.records);
     }
-    let misfit_left =
-        !after.consistent_with_noise && after.variance_ratio > UNEXPLAINED_VARIANCE_RATIO;
+    let misfit_left = !after.consistent_with_noise
+        && (after.variance_ratio > UNEXPLAINED_VARIANCE_RATIO
+            || after.passing_rmse_ratio > UNEXPLAINED_RMSE_RATIO);
+    let where_left: String = after
+        .regions
+        .iter()
+        .take(3)
+        .map(|r| r.text.as_str())
+        .collect::<Vec<_>>()
+        .join("; ");
     let rule = format!(
         "F test at {} with at least {:.0} % of the sum of squares removed, a change of at \
          least {} % passing, and a better leave-one-time-out score",
@@ -1020,17 +1038,19 @@ pub fn diagnose(
             "no effect is significant ({rule}): the simple model is adequate at this noise"
         )),
         (true, true) => notes.push(format!(
-            "no effect is significant ({rule}), yet the baseline leaves {:.1} x the noise \
-             variance: the data hold a misfit none of the candidate effects describes (see where it \
-             disagrees)",
-            after.variance_ratio
+            "unexplained: no effect is significant ({rule}), yet the baseline leaves {:.1} x \
+             the noise variance ({:.2} x its RMSE of cumulative passing): the data hold a \
+             misfit none of the candidate effects describes. Largest disagreements: \
+             {where_left}",
+            after.variance_ratio, after.passing_rmse_ratio
         )),
         (false, true) => notes.push(format!(
-            "the final model still leaves {:.1} x the noise variance: the data hold something \
-             the effects found do not describe. They are the best of the candidates, not necessarily \
-             the physics: the last one may be standing in for it (check the flags of its \
-             parameters, e.g. values outside the range of ores)",
-            after.variance_ratio
+            "unexplained: the final model still leaves {:.1} x the noise variance ({:.2} x \
+             its RMSE of cumulative passing): the data hold something the effects found do \
+             not describe. They are the best of the candidates, not necessarily the physics: \
+             the last one may be standing in for it (check the flags of its parameters, e.g. \
+             values outside the range of ores). Largest disagreements: {where_left}",
+            after.variance_ratio, after.passing_rmse_ratio
         )),
         (false, false) => {}
     }

@@ -104,6 +104,7 @@ fn noise_test_json(d: &Disagreement) -> Value {
         "variance_ratio": num(d.variance_ratio),
         "p_value": num(d.p_value),
         "consistent_with_noise": d.consistent_with_noise,
+        "passing_rmse_ratio": num(d.passing_rmse_ratio),
         "regions": d.regions.len(),
     })
 }
@@ -116,7 +117,8 @@ fn noise_test_json(d: &Disagreement) -> Value {
 /// `p_value`, `gain`, `signature`}], `baseline_rmse_pct`, `final_rmse_pct`, `per_test`
 /// [{`group`, `test`, `baseline_rmse_pct`, `final_rmse_pct`}], `noise` {`relative_sd_pct`,
 /// `source`, `n_pseudo_residuals`}, `baseline_vs_noise` and `final_vs_noise`
-/// {`variance_ratio`, `p_value`, `consistent_with_noise`}, `candidates` [{`effect`,
+/// {`variance_ratio`, `p_value`, `consistent_with_noise`, `passing_rmse_ratio`},
+/// `candidates` [{`effect`,
 /// `group`, `stage`, `rmse_pct`, `heldout_rmse_pct`, `score`, `accepted`, `f_statistic`,
 /// `p_value`, `gain`, `max_change_pct`, `signature`, `verdict`}], `disagreement` (the
 /// baseline's regions) and `disagreement_after` [{`test`, `sizes`, `times`, `z`,

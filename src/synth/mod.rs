@@ -14,12 +14,15 @@
 //!   `truth.toml` with the generating parameters, `README.md` saying how it was made).
 //! - [`recipes`]: the bundled `ore-data/` sets.
 //! - [`hidden`]: datasets hiding one physical effect of docs/theory.md §6, for `diagnose`.
+//! - [`forms`]: the same effects in other published formulations (and one effect outside
+//!   the list), for judging `diagnose` on data it was not built on.
 //! - [`study`]: a programme of mono-sized batch tests from known parameters of a forward
 //!   model (coverage studies, benchmarks, design questions).
 //!
 //! Every generator takes a seed and uses the portable Xoshiro256++ generator, so a seed
 //! reproduces the same files on every machine.
 
+pub mod forms;
 pub mod hidden;
 pub mod recipes;
 pub mod study;

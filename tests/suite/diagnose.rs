@@ -725,3 +725,212 @@ mod bad_input {
             ));
     }
 }
+
+/// The diagnosis on data it was not built on (issue 13): held-out seeds (1001 on) of its
+/// own generators, and every independent formulation of `synth::forms` (other published
+/// forms and ranges, and per-parent breakage, which is not in the list). The rules were
+/// set on seeds 1-20 of the own generators and are not changed here.
+///
+/// CI runs three seeds per group and checks what must hold whatever the data: `none` on
+/// clean data, a final RMSE never above the baseline's, and a misfit warning whenever the
+/// final RMSE stays above 1.5 x the noise level. The confusion matrix of the docs comes
+/// from the ignored 20-seed run (`cargo test --release -- --ignored heldout`).
+mod heldout {
+    use super::*;
+    use grindkin::diagnose::{diagnose, DiagnoseOptions};
+    use grindkin::io::dataset::Dataset;
+    use grindkin::synth::forms::{all_forms, Form};
+    use grindkin::synth::hidden::{hidden_effect_dataset_with_noise, noise_rmse_pct, HiddenEffect};
+    use grindkin::synth::SievingNoise;
+    use rayon::prelude::*;
+    use std::collections::BTreeMap;
+    use std::fmt::Write as _;
+
+    /// A group of cases: a generator and its true label.
+    #[derive(Clone, Copy)]
+    enum Source {
+        Own(Effect),
+        Form(Form),
+    }
+
+    impl Source {
+        fn label(&self) -> String {
+            match self {
+                Source::Own(e) => format!("{} (own)", e.identifier()),
+                Source::Form(f) if f.effect == f.name => f.effect.to_string(),
+                Source::Form(f) => format!("{} / {}", f.effect, f.name),
+            }
+        }
+        fn truth(&self) -> &'static str {
+            match self {
+                Source::Own(e) => e.identifier(),
+                Source::Form(f) => f.effect,
+            }
+        }
+        fn hidden(&self) -> Option<&dyn HiddenEffect> {
+            match self {
+                Source::Own(e) => e.hidden(),
+                Source::Form(f) => Some(f as &dyn HiddenEffect),
+            }
+        }
+    }
+
+    struct Case {
+        label: String,
+        truth: &'static str,
+        seed: u64,
+        found: Vec<&'static str>,
+        ratio: f64,
+        baseline_rmse_pct: f64,
+        final_rmse_pct: f64,
+        misfit_left: bool,
+    }
+
+    fn run(root: &Path, source: Source, seed: u64) -> Case {
+        let name = source.label().replace([' ', '/', '(', ')'], "_");
+        let write = |dir: &Path, noise: &SievingNoise| {
+            hidden_effect_dataset_with_noise(source.hidden(), seed, noise)
+                .unwrap()
+                .write(dir, Overwrite::Refuse)
+                .unwrap();
+            Dataset::load(dir).unwrap()
+        };
+        let noisy = write(
+            &root.join(format!("{name}-{seed}")),
+            &SievingNoise::default(),
+        );
+        let clean = write(
+            &root.join(format!("{name}-{seed}-clean")),
+            &SievingNoise::none(500.0),
+        );
+        let noise = noise_rmse_pct(&noisy, &clean).unwrap();
+        let mut options = DiagnoseOptions::default();
+        options.settings.parallel = false;
+        let d = diagnose(&noisy, &options, None)
+            .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", source.label()));
+        Case {
+            label: source.label(),
+            truth: source.truth(),
+            seed,
+            found: d.identifiers(),
+            ratio: d.final_rmse_pct / noise,
+            baseline_rmse_pct: d.baseline_rmse_pct,
+            final_rmse_pct: d.final_rmse_pct,
+            misfit_left: d.misfit_left,
+        }
+    }
+
+    fn sources() -> Vec<Source> {
+        Effect::all()
+            .into_iter()
+            .map(Source::Own)
+            .chain(all_forms().into_iter().map(Source::Form))
+            .collect()
+    }
+
+    /// Runs `seeds` held-out seeds of every source; returns the cases and the table.
+    fn confusion(seeds: u64) -> (Vec<Case>, String) {
+        let tmp = tempfile::tempdir().unwrap();
+        let jobs: Vec<(Source, u64)> = sources()
+            .into_iter()
+            .flat_map(|s| (1001..1001 + seeds).map(move |k| (s, k)))
+            .collect();
+        let cases: Vec<Case> = jobs
+            .par_iter()
+            .map(|&(s, k)| run(tmp.path(), s, k))
+            .collect();
+        let mut table = format!(
+            "{:<44} {:>6} {:>7} {:>7}  {:>9}  named first (count)\n",
+            "hidden (form)", "right", "exact", "misfit", "ratio med"
+        );
+        let mut labels: Vec<String> = Vec::new();
+        for c in &cases {
+            if !labels.contains(&c.label) {
+                labels.push(c.label.clone());
+            }
+        }
+        for label in labels {
+            let of: Vec<&Case> = cases.iter().filter(|c| c.label == label).collect();
+            let truth = of[0].truth;
+            let first = |c: &Case| c.found.first().copied().unwrap_or("none");
+            let right = of.iter().filter(|c| first(c) == truth).count();
+            let exact = of
+                .iter()
+                .filter(|c| {
+                    if truth == "none" {
+                        c.found.is_empty()
+                    } else {
+                        c.found == [truth]
+                    }
+                })
+                .count();
+            let misfit = of.iter().filter(|c| c.misfit_left).count();
+            let mut ratios: Vec<f64> = of.iter().map(|c| c.ratio).collect();
+            ratios.sort_by(f64::total_cmp);
+            let mut named: BTreeMap<String, usize> = BTreeMap::new();
+            for c in &of {
+                *named.entry(c.found.join("+")).or_default() += 1;
+            }
+            let named: Vec<String> = named
+                .iter()
+                .map(|(k, v)| format!("{}: {v}", if k.is_empty() { "none" } else { k }))
+                .collect();
+            let _ = writeln!(
+                table,
+                "{label:<44} {right:>3}/{:<2} {exact:>4}/{:<2} {misfit:>4}/{:<2}  {:>9.2}  {}",
+                of.len(),
+                of.len(),
+                of.len(),
+                ratios[ratios.len() / 2],
+                named.join(", ")
+            );
+        }
+        (cases, table)
+    }
+
+    /// What must hold on any data: see the module docs.
+    fn invariants(cases: &[Case], table: &str) {
+        for c in cases {
+            assert!(
+                c.final_rmse_pct <= c.baseline_rmse_pct + 1e-12,
+                "{} seed {}: final RMSE {} above the baseline's {}\n{table}",
+                c.label,
+                c.seed,
+                c.final_rmse_pct,
+                c.baseline_rmse_pct
+            );
+            assert!(
+                c.ratio <= 1.5 || c.misfit_left,
+                "{} seed {}: final RMSE {:.2}x the noise level without a misfit warning \
+                 (found {:?})\n{table}",
+                c.label,
+                c.seed,
+                c.ratio,
+                c.found
+            );
+            if c.truth == "none" {
+                assert!(
+                    c.found.is_empty(),
+                    "clean control seed {}: {:?}\n{table}",
+                    c.seed,
+                    c.found
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn held_out_seeds_and_other_forms_keep_the_invariants() {
+        let (cases, table) = confusion(3);
+        println!("{table}");
+        invariants(&cases, &table);
+    }
+
+    #[test]
+    #[ignore = "the 20-seed confusion matrix of docs/diagnose.md: about 8 minutes on 2 cores"]
+    fn heldout_confusion_matrix() {
+        let (cases, table) = confusion(20);
+        println!("{table}");
+        invariants(&cases, &table);
+    }
+}

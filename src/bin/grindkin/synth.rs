@@ -4,6 +4,7 @@ use crate::common::overwrite;
 use anyhow::{anyhow, Context, Result};
 use clap::{Args, ValueEnum};
 use grindkin::diagnose::{all_effects, effect_by_identifier};
+use grindkin::synth::forms::{all_forms, form_by_name};
 use grindkin::synth::hidden::{hidden_effect_dataset, HiddenEffect};
 use grindkin::synth::recipes;
 use std::path::PathBuf;
@@ -31,9 +32,15 @@ pub struct SynthArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// For `hidden`: the effect to hide (none, fines_cushioning, strength_distribution,
-    /// non_normalizable_breakage, coarse_abnormal_breakage, chipping, blend_interaction).
+    /// non_normalizable_breakage, coarse_abnormal_breakage, chipping, blend_interaction,
+    /// selection_shape; with --form also per_parent_breakage).
     #[arg(long)]
     effect: Option<String>,
+    /// For `hidden`: hide the effect in an independent formulation instead of the
+    /// diagnosis's own (time_factor, lognormal, saturating_phi, parent_gamma, sharp_step,
+    /// finest_classes, broken_power_law, per_parent_breakage; see synth::forms).
+    #[arg(long)]
+    form: Option<String>,
     /// Replace an existing folder's files.
     #[arg(long)]
     force: bool,
@@ -54,7 +61,22 @@ pub fn run(args: SynthArgs) -> Result<()> {
                 .effect
                 .as_deref()
                 .ok_or_else(|| anyhow!("synth hidden needs --effect <identifier>"))?;
-            let effect: Option<&dyn HiddenEffect> = if id == "none" {
+            let form = match &args.form {
+                None => None,
+                Some(name) => Some(form_by_name(id, name).ok_or_else(|| {
+                    let all: Vec<String> = all_forms()
+                        .iter()
+                        .map(|f| format!("--effect {} --form {}", f.effect, f.name))
+                        .collect();
+                    anyhow!(
+                        "--effect {id} --form {name}: no such formulation; use one of: {}",
+                        all.join("; ")
+                    )
+                })?),
+            };
+            let effect: Option<&dyn HiddenEffect> = if let Some(f) = &form {
+                Some(f as &dyn HiddenEffect)
+            } else if id == "none" {
                 None
             } else {
                 let effect = effect_by_identifier(id).ok_or_else(|| {

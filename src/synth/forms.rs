@@ -1,0 +1,424 @@
+//! # Independent formulations of the diagnosis effects, for held-out calibration
+//!
+//! [`crate::synth::hidden`] hides each effect of docs/theory.md §6 in the very form the
+//! diagnosis fits, so detecting it there proves little. This module hides the same
+//! effects in **other published formulations** (docs/theory.md §6.1-§6.7, the forms not
+//! marked "implemented") and over other parameter ranges, plus one effect outside the
+//! list, so `grindkin diagnose` can be judged on data it was not built on (issue 13):
+//!
+//! | effect | form | what is hidden |
+//! |---|---|---|
+//! | `fines_cushioning` | `time_factor` | every rate times `kappa(t) = 1 / (1 + c t / 10 min)`, `c` in [0.5, 2] (§6.1 (c)); solved exactly in the false time `theta = (10 / c) ln(1 + c t / 10)` (§2.5) |
+//! | `strength_distribution` | `lognormal` | five populations with rate multipliers log-normal around 1 (`sigma_ln` in [0.7, 1.2], Gauss-Hermite nodes, mean rate kept), progeny inheriting their parent's strength (§6.2 (c)) |
+//! | `non_normalizable_breakage` | `saturating_phi` | `Phi_j = min(1, Phi (s_j/s_1)^-delta)`, `delta` in [0.3, 0.5], reaching 1 over the fine parents (§6.3 (a), the case the 35-case check of issue 13 confused) |
+//! | `non_normalizable_breakage` | `parent_gamma` | `gamma_j = gamma (s_j/s_1)^-delta_g`, `delta_g` in [0.08, 0.16]: the fine branch steepens for finer parents (§6.3 (b)) |
+//! | `coarse_abnormal_breakage` | `sharp_step` | D5's coarse factor with `Lambda` in [5, 9] and `mu` in [3, 4] mm: a step-like fall-off over the coarsest feed (§6.4 (b)) |
+//! | `chipping` | `finest_classes` | chips into the finest one, two or three classes (chip size 0.075, 0.106 or 0.150 mm), rate `k_c` in [0.01, 0.04] 1/min (§6.5 (b)) |
+//! | `selection_shape` | `broken_power_law` | two power laws meeting at a break size in [0.5, 2] mm, exponents [0.3, 0.8] above and [1.6, 2.4] below (§6.7) |
+//! | (outside the list) | `per_parent_breakage` | every parent class its own D6 (phi +- 0.08, gamma +- 0.15, beta +- 0.8 around the ore's, at random): the malachite case; the right answer is a named misfit or `none`, never a confident wrong effect |
+//!
+//! Every form draws from the same base ores as [`crate::synth::hidden`] (power-law D5,
+//! normalisable D6) and is sieved the same way; [`all_forms`] lists them. The datasets
+//! name their form in `truth.toml` and in the command that regenerates them
+//! (`grindkin synth hidden --effect <id> --form <form> --seed N`).
+
+use crate::error::SolveError;
+use crate::pbm::batch::BatchGrinding;
+use crate::pbm::breakage::{AustinBreakage, BreakageFunction};
+use crate::pbm::effects::{ChippingGrinding, FirstOrder, GrindingModel};
+use crate::pbm::selection::AustinSelection;
+use crate::sizes::SizeClasses;
+use crate::synth::hidden::{Hidden, HiddenDraw, HiddenEffect, HiddenOre};
+
+/// One independent formulation: the effect it hides (its identifier, or
+/// [`UNLISTED`] for the effect outside the diagnosis list), the form's name and the
+/// generator.
+#[derive(Clone, Copy)]
+pub struct Form {
+    /// The effect's identifier (docs/theory.md §6), the true label of the data.
+    pub effect: &'static str,
+    /// The formulation's name (`time_factor`, ...).
+    pub name: &'static str,
+    draw: fn(&mut HiddenDraw<'_>) -> Result<Hidden, SolveError>,
+}
+
+impl std::fmt::Debug for Form {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.effect, self.name)
+    }
+}
+
+/// The label of the form whose effect is not in the diagnosis list.
+pub const UNLISTED: &str = "per_parent_breakage";
+
+impl HiddenEffect for Form {
+    fn identifier(&self) -> &'static str {
+        self.effect
+    }
+    fn form(&self) -> Option<&'static str> {
+        Some(self.name)
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        (self.draw)(draw)
+    }
+}
+
+/// Every independent formulation (module docs), in the order of its table.
+pub fn all_forms() -> Vec<Form> {
+    vec![
+        Form {
+            effect: "fines_cushioning",
+            name: "time_factor",
+            draw: time_factor,
+        },
+        Form {
+            effect: "strength_distribution",
+            name: "lognormal",
+            draw: lognormal_strength,
+        },
+        Form {
+            effect: "non_normalizable_breakage",
+            name: "saturating_phi",
+            draw: saturating_phi,
+        },
+        Form {
+            effect: "non_normalizable_breakage",
+            name: "parent_gamma",
+            draw: parent_gamma,
+        },
+        Form {
+            effect: "coarse_abnormal_breakage",
+            name: "sharp_step",
+            draw: sharp_step,
+        },
+        Form {
+            effect: "chipping",
+            name: "finest_classes",
+            draw: finest_chips,
+        },
+        Form {
+            effect: "selection_shape",
+            name: "broken_power_law",
+            draw: broken_power_law,
+        },
+        Form {
+            effect: UNLISTED,
+            name: UNLISTED,
+            draw: per_parent_breakage,
+        },
+    ]
+}
+
+/// The form `name` of `effect`.
+pub fn form_by_name(effect: &str, name: &str) -> Option<Form> {
+    all_forms()
+        .into_iter()
+        .find(|f| f.effect == effect && f.name == name)
+}
+
+/// D1 with every rate scaled by a common time factor: `exp(A theta(t)) w(0)` at the false
+/// times `theta(t)` (docs/theory.md §2.5).
+struct FalseTime {
+    system: BatchGrinding,
+    theta: Box<dyn Fn(f64) -> f64 + Send + Sync>,
+}
+
+impl GrindingModel for FalseTime {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        let theta: Vec<f64> = times_min.iter().map(|&t| (self.theta)(t)).collect();
+        self.system.solve(feed, &theta)
+    }
+}
+
+/// A mixture of populations `(share, system)` ground side by side, each keeping its
+/// progeny (strength inherited).
+struct Mixture(Vec<(f64, BatchGrinding)>);
+
+impl GrindingModel for Mixture {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        let mut out = vec![vec![0.0; feed.len()]; times_min.len()];
+        for (share, system) in &self.0 {
+            for (o, w) in out.iter_mut().zip(system.solve(feed, times_min)?) {
+                o.iter_mut().zip(w).for_each(|(a, b)| *a += share * b);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The base ore's system with its rates multiplied by `factor`.
+fn scaled(system: &BatchGrinding, factor: f64) -> Result<BatchGrinding, SolveError> {
+    let rates = system
+        .selection_rates()
+        .iter()
+        .map(|s| s * factor)
+        .collect();
+    Ok(BatchGrinding::new(rates, system.breakage().clone())?)
+}
+
+/// A per-parent D6 on `classes`: parent `j` uses `(phi_j, gamma_j, beta_j)`.
+fn per_parent_system(
+    rates: Vec<f64>,
+    classes: &SizeClasses,
+    d6: impl Fn(usize) -> (f64, f64, f64),
+) -> Result<BatchGrinding, SolveError> {
+    let n = classes.n_classes();
+    let columns: Vec<Vec<f64>> = (0..n - 1)
+        .map(|j| {
+            let (phi, gamma, beta) = d6(j);
+            let b = AustinBreakage::normalisable(phi, gamma, beta);
+            (j + 1..n)
+                .map(|i| b.cumulative_at(classes.upper_size_mm(i) / classes.lower_size_mm(j), phi))
+                .collect()
+        })
+        .collect();
+    let matrix = BreakageFunction::Tabulated { columns }.matrix(classes)?;
+    Ok(BatchGrinding::new(rates, matrix)?)
+}
+
+fn ore_hiding(ore: HiddenOre, model: Box<dyn GrindingModel>, parameters: String) -> Hidden {
+    Hidden::Ore {
+        ore,
+        model,
+        parameters,
+    }
+}
+
+fn time_factor(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let system = ore.system(draw.classes())?;
+    let c = draw.uniform(0.5, 2.0);
+    let model = FalseTime {
+        system,
+        theta: Box::new(move |t| 10.0 / c * (1.0 + c * t / 10.0).ln()),
+    };
+    Ok(ore_hiding(
+        ore,
+        Box::new(model),
+        format!("kappa = \"1 / (1 + c t / 10 min)\"\nc = {c:.6}\n"),
+    ))
+}
+
+fn lognormal_strength(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let system = ore.system(draw.classes())?;
+    let sigma = draw.uniform(0.7, 1.2);
+    // Five-point Gauss-Hermite rule for a standard normal: nodes and weights.
+    const NODES: [f64; 5] = [
+        -2.856_970_013_872_806,
+        -1.355_626_179_974_266,
+        0.0,
+        1.355_626_179_974_266,
+        2.856_970_013_872_806,
+    ];
+    const WEIGHTS: [f64; 5] = [
+        0.011_257_411_327_720_69,
+        0.222_075_922_005_612_6,
+        0.533_333_333_333_333_3,
+        0.222_075_922_005_612_6,
+        0.011_257_411_327_720_69,
+    ];
+    let mean: f64 = NODES
+        .iter()
+        .zip(WEIGHTS)
+        .map(|(z, w)| w * (sigma * z).exp())
+        .sum();
+    let populations = NODES
+        .iter()
+        .zip(WEIGHTS)
+        .map(|(z, w)| Ok((w, scaled(&system, (sigma * z).exp() / mean)?)))
+        .collect::<Result<Vec<_>, SolveError>>()?;
+    Ok(ore_hiding(
+        ore,
+        Box::new(Mixture(populations)),
+        format!(
+            "distribution = \"lognormal rate multipliers, 5 populations\"\nsigma_ln = {sigma:.6}\n"
+        ),
+    ))
+}
+
+fn saturating_phi(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let classes = draw.classes().clone();
+    let delta = draw.uniform(0.3, 0.5);
+    let s = classes.sieves_mm();
+    // Phi_j reaches 1 at a parent between the 4th and the 8th sieve.
+    let at = draw.uniform(3.0, 8.0).floor() as usize;
+    let phi = (s[at] / s[0]).powf(delta);
+    let b = ore.breakage;
+    let system = per_parent_system(
+        ore.system(&classes)?.selection_rates().to_vec(),
+        &classes,
+        |j| ((phi * (s[j] / s[0]).powf(-delta)).min(1.0), b.gamma, b.beta),
+    )?;
+    Ok(ore_hiding(
+        ore,
+        Box::new(FirstOrder(system)),
+        format!(
+            "phi_j = \"min(1, Phi (s_j/s_1)^-delta)\"\nphi = {phi:.6}\ndelta = {delta:.6}\nsaturates_at_sieve_mm = {:.6}\n",
+            s[at]
+        ),
+    ))
+}
+
+fn parent_gamma(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let classes = draw.classes().clone();
+    let delta_g = draw.uniform(0.08, 0.16);
+    let s = classes.sieves_mm();
+    let b = ore.breakage;
+    let system = per_parent_system(
+        ore.system(&classes)?.selection_rates().to_vec(),
+        &classes,
+        |j| {
+            let gamma = (b.gamma * (s[j] / s[0]).powf(-delta_g)).min(0.9 * b.beta);
+            (b.phi, gamma, b.beta)
+        },
+    )?;
+    Ok(ore_hiding(
+        ore,
+        Box::new(FirstOrder(system)),
+        format!("gamma_j = \"gamma (s_j/s_1)^-delta_g\"\ndelta_g = {delta_g:.6}\n"),
+    ))
+}
+
+fn sharp_step(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let mut ore = draw.ore(false);
+    // A maximum near the coarsest feed, so its class still breaks measurably within
+    // 30 min (a fall-off over 1.2-2.5 mm as steep as this leaves it unbroken, data no
+    // user would fit).
+    let mu = draw.uniform(3.0, 4.0);
+    let lambda = draw.uniform(5.0, 9.0);
+    ore.selection =
+        AustinSelection::with_maximum(ore.selection.a_per_min, ore.selection.alpha, mu, lambda);
+    Ok(ore_hiding(
+        ore,
+        Box::new(FirstOrder(ore.system(draw.classes())?)),
+        format!("mu_mm = {mu:.6}\nlambda = {lambda:.6}\n"),
+    ))
+}
+
+fn finest_chips(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let system = ore.system(draw.classes())?;
+    let k = draw.uniform(0.01, 0.04);
+    let chip_size_mm = [0.075, 0.106, 0.150][(draw.uniform(0.0, 3.0).floor() as usize).min(2)];
+    let model = ChippingGrinding::new(&system, draw.classes(), k, chip_size_mm)?;
+    Ok(ore_hiding(
+        ore,
+        Box::new(model),
+        format!("chip_rate_per_min = {k:.6}\nchip_size_mm = {chip_size_mm}\n"),
+    ))
+}
+
+fn broken_power_law(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let classes = draw.classes().clone();
+    let base = ore.system(&classes)?;
+    let break_mm = draw.uniform(0.5f64.ln(), 2.0f64.ln()).exp();
+    let above = draw.uniform(0.3, 0.8);
+    let below = draw.uniform(1.6, 2.4);
+    let at_break = ore.selection.rate_at(break_mm);
+    let n = classes.n_classes();
+    let mut rates = vec![0.0; n];
+    for (k, r) in rates.iter_mut().enumerate().take(n - 1) {
+        let x = classes.upper_size_mm(k);
+        let exponent = if x >= break_mm { above } else { below };
+        *r = at_break * (x / break_mm).powf(exponent);
+    }
+    let system = BatchGrinding::new(rates, base.breakage().clone())?;
+    Ok(ore_hiding(
+        ore,
+        Box::new(FirstOrder(system)),
+        format!("break_mm = {break_mm:.6}\nalpha_above = {above:.6}\nalpha_below = {below:.6}\n"),
+    ))
+}
+
+fn per_parent_breakage(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let classes = draw.classes().clone();
+    let b = ore.breakage;
+    let n = classes.n_classes();
+    let d6: Vec<(f64, f64, f64)> = (0..n - 1)
+        .map(|_| {
+            let phi = (b.phi + draw.uniform(-0.08, 0.08)).clamp(0.05, 0.95);
+            let gamma = (b.gamma + draw.uniform(-0.15, 0.15)).max(0.3);
+            let beta = (b.beta + draw.uniform(-0.8, 0.8)).max(gamma + 1.0);
+            (phi, gamma, beta)
+        })
+        .collect();
+    let system = per_parent_system(
+        ore.system(&classes)?.selection_rates().to_vec(),
+        &classes,
+        |j| d6[j],
+    )?;
+    let table: Vec<String> = d6
+        .iter()
+        .map(|(p, g, b)| format!("[{p:.4}, {g:.4}, {b:.4}]"))
+        .collect();
+    Ok(ore_hiding(
+        ore,
+        Box::new(FirstOrder(system)),
+        format!("phi_gamma_beta_per_parent = [{}]\n", table.join(", ")),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::hidden::hidden_effect_dataset;
+
+    #[test]
+    fn every_form_makes_a_dataset_that_names_its_form_and_differs_from_the_control() {
+        let control = hidden_effect_dataset(None, 1001).unwrap();
+        for form in all_forms() {
+            let d = hidden_effect_dataset(Some(&form), 1001).unwrap();
+            assert!(
+                d.truth_toml.contains(&format!("form = \"{}\"", form.name)),
+                "{form:?}"
+            );
+            assert!(d.dataset_toml.contains(&format!("--form {}", form.name)));
+            assert_ne!(d.records, control.records, "{form:?} hides nothing");
+            assert_eq!(
+                form_by_name(form.effect, form.name).unwrap().name,
+                form.name
+            );
+        }
+    }
+
+    #[test]
+    fn the_time_factor_is_exact_in_false_time_and_the_mixture_keeps_the_mean_rate() {
+        // kappa(t) = 1 / (1 + c t / 10): theta(t) = integral of kappa.
+        let c: f64 = 1.3;
+        let theta = |t: f64| 10.0 / c * (1.0 + c * t / 10.0).ln();
+        let h = 1e-5;
+        for t in [0.5, 5.0, 30.0] {
+            let kappa = (theta(t + h) - theta(t - h)) / (2.0 * h);
+            assert!((kappa - 1.0 / (1.0 + c * t / 10.0)).abs() < 1e-8);
+        }
+        // The five-node Gauss-Hermite rule integrates exp(sigma z) to exp(sigma^2 / 2)
+        // within 1e-4 at sigma = 1.2, and its weights sum to 1.
+        let nodes = [
+            -2.856_970_013_872_806,
+            -1.355_626_179_974_266,
+            0.0,
+            1.355_626_179_974_266,
+            2.856_970_013_872_806,
+        ];
+        let weights = [
+            0.011_257_411_327_720_69,
+            0.222_075_922_005_612_6,
+            0.533_333_333_333_333_3,
+            0.222_075_922_005_612_6,
+            0.011_257_411_327_720_69,
+        ];
+        assert!((weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let sigma: f64 = 1.2;
+        let m: f64 = nodes
+            .iter()
+            .zip(weights)
+            .map(|(z, w)| w * (sigma * z).exp())
+            .sum();
+        assert!((m / (sigma * sigma / 2.0).exp() - 1.0).abs() < 1e-3, "{m}");
+    }
+}
