@@ -206,6 +206,13 @@ pub const UNEXPLAINED_VARIANCE_RATIO: f64 = 2.25;
 /// passing misfit is small.
 pub const UNEXPLAINED_RMSE_RATIO: f64 = 1.5;
 
+/// A noise estimated from the data above this relative standard deviation of a screen's
+/// mass [-] is suspect: routine sieving repeats to 2-3 %, and a misfit that curves along
+/// time inflates the pseudo-residuals (a log-normal strength distribution fitted by
+/// cushioning and two strengths: 5.0 % estimated against 2.5 % made). With a failed noise
+/// test the misfit is then reported as left, whatever the ratios to that noise say.
+pub const SUSPECT_NOISE: f64 = 0.04;
+
 impl Diagnosis {
     /// The first effect found, or `none`.
     pub fn effect(&self) -> &'static str {
@@ -1016,9 +1023,20 @@ pub fn diagnose(
         effects.extend(o.found);
         candidates.extend(o.records);
     }
+    let suspect_noise =
+        noise.source == NoiseSource::PseudoResiduals && noise.relative_sd > SUSPECT_NOISE;
     let misfit_left = !after.consistent_with_noise
         && (after.variance_ratio > UNEXPLAINED_VARIANCE_RATIO
-            || after.passing_rmse_ratio > UNEXPLAINED_RMSE_RATIO);
+            || after.passing_rmse_ratio > UNEXPLAINED_RMSE_RATIO
+            || suspect_noise);
+    if suspect_noise {
+        notes.push(format!(
+            "the noise estimated from the data, {:.2} %, is above the 2-3 % of routine \
+             sieving: a misfit that curves along time inflates it, so the ratios to it are \
+             too kind; give the sieving noise with --noise-pct",
+            100.0 * noise.relative_sd
+        ));
+    }
     let where_left: String = after
         .regions
         .iter()

@@ -212,6 +212,11 @@ pub struct AustinModel {
     /// penalty residuals' sum of squares is `w` times the integral of `(d2 ln S / d ln
     /// x^2)^2` over `ln x`, added to the objective's. Unused by the D5 forms.
     pub smoothness: f64,
+    /// Parent classes of the reference series with a D6 of their own (bit `k`: class
+    /// `k`, coarsest first), the thesis's per-class breakage table: their `phi_k`,
+    /// `gamma_k`, `beta_k` replace the shared `phi`, `gamma`, `beta` (and `delta`) for
+    /// that parent. 0: one D6 for every parent.
+    pub own_breakage: u64,
 }
 
 impl Default for AustinModel {
@@ -221,6 +226,7 @@ impl Default for AustinModel {
             convention: SizeConvention::UpperSize,
             fit_delta: false,
             smoothness: 0.0,
+            own_breakage: 0,
         }
     }
 }
@@ -239,6 +245,8 @@ pub struct AustinWorkspace {
 #[derive(Debug, Clone)]
 struct ClassSetWorkspace {
     tests: Vec<usize>,
+    /// The data's reference series (for own-D6 parents).
+    reference: SizeClasses,
     batch: BatchWorkspace,
     geometry: Geometry,
     rates: Vec<f64>,
@@ -407,10 +415,18 @@ impl AustinModel {
     /// The ore model of natural values `values` on `classes` (for `params.toml`);
     /// `classes` is also the reference of a free-form selection.
     pub fn ore_model(&self, values: &[f64], classes: &SizeClasses) -> OreModel {
+        let breakage = match self.batch(values, classes, classes) {
+            Ok(b) if self.own_breakage != 0 => BreakageFunction::Tabulated {
+                columns: (0..classes.n_classes() - 1)
+                    .map(|j| b.breakage().cumulative_column(j))
+                    .collect(),
+            },
+            _ => BreakageFunction::Austin(self.breakage_params(values)),
+        };
         OreModel {
             classes: classes.clone(),
             selection: self.selection_function(values, classes, classes),
-            breakage: BreakageFunction::Austin(self.breakage_params(values)),
+            breakage,
         }
     }
 
@@ -447,7 +463,73 @@ impl AustinModel {
             // Phi (s_j / s_ref)^-delta = [Phi (s_1 / s_ref)^-delta] (s_j / s_1)^-delta.
             b.phi *= (classes.sieves_mm()[0] / reference.sieves_mm()[0]).powf(-b.delta);
         }
-        BatchGrinding::new(rates, b.matrix(classes)?)
+        if self.own_breakage == 0 {
+            return BatchGrinding::new(rates, b.matrix(classes)?);
+        }
+        let shared = b.matrix(classes)?;
+        let n = classes.n_classes();
+        let mut cumulative = vec![0.0; n * n];
+        for j in 0..n - 1 {
+            for i in j + 1..n {
+                cumulative[i * n + j] = shared.cumulative(i, j);
+            }
+        }
+        self.own_columns(values, classes, reference, &mut cumulative)?;
+        BatchGrinding::new(rates, BreakageMatrix::from_cumulative(n, cumulative)?)
+    }
+
+    /// The reference classes with a D6 of their own, coarsest first.
+    pub fn own_breakage_classes(&self) -> Vec<usize> {
+        (0..64)
+            .filter(|k| self.own_breakage >> k & 1 == 1)
+            .collect()
+    }
+
+    /// The own D6 `(phi, gamma, beta)` of reference class `k` in `values`, if it has one.
+    pub fn own_breakage_of(&self, values: &[f64], k: usize) -> Option<AustinBreakage> {
+        let at = self.own_breakage_classes().iter().position(|&c| c == k)?;
+        let o = self.n_selection() + 4 + 3 * at;
+        Some(AustinBreakage::normalisable(
+            values[o],
+            values[o + 1],
+            values[o + 2],
+        ))
+    }
+
+    /// Overwrites the cumulative breakage (row-major `i * n + j`) of the parents of
+    /// `classes` that are reference classes with their own D6 (matched by their upper
+    /// size).
+    fn own_columns(
+        &self,
+        values: &[f64],
+        classes: &SizeClasses,
+        reference: &SizeClasses,
+        cumulative: &mut [f64],
+    ) -> Result<(), ModelError> {
+        let n = classes.n_classes();
+        let s = classes.sieves_mm();
+        for j in 0..n - 1 {
+            let top = classes.upper_size_mm(j);
+            let Some(k) = (0..reference.n_classes() - 1)
+                .find(|&k| (reference.upper_size_mm(k) / top - 1.0).abs() < 1e-9)
+            else {
+                continue;
+            };
+            let Some(own) = self.own_breakage_of(values, k) else {
+                continue;
+            };
+            own.validate()?;
+            check_branch_order(&own)?;
+            for i in j + 1..n {
+                let ratio = if i == j + 1 {
+                    1.0
+                } else {
+                    classes.upper_size_mm(i) / s[j]
+                };
+                cumulative[i * n + j] = own.cumulative_at(ratio, own.phi);
+            }
+        }
+        Ok(())
     }
 
     /// The free-form rates (D23) of `values` on the classes of `geometry` into `rates`
@@ -548,6 +630,9 @@ impl AustinModel {
                     phi_j * set.pow_gamma[k] + (1.0 - phi_j) * set.pow_beta[k];
             }
         }
+        if self.own_breakage != 0 {
+            self.own_columns(values, classes, &set.reference, &mut set.cumulative)?;
+        }
         let matrix = BreakageMatrix::from_cumulative(n, set.cumulative.clone())?;
         BatchGrinding::new(set.rates.clone(), matrix)
     }
@@ -587,10 +672,13 @@ impl ForwardModel for AustinModel {
                 ),
             },
             self.convention.describe(),
-            if self.fit_delta {
-                "non-normalisable (delta fitted)"
-            } else {
-                "normalisable (delta = 0)"
+            match (self.own_breakage_classes().len(), self.fit_delta) {
+                (0, true) => "non-normalisable (delta fitted)".to_string(),
+                (0, false) => "normalisable (delta = 0)".to_string(),
+                (k, _) => format!(
+                    "with its own (phi, gamma, beta) for {k} parent class(es), shared by the \
+                     others"
+                ),
             }
         )
     }
@@ -693,6 +781,33 @@ impl ForwardModel for AustinModel {
         } else {
             delta.fixed_at(0.0)
         });
+        for k in self.own_breakage_classes() {
+            let class = data.reference.label(k);
+            p.push(Parameter::new(
+                &format!("phi_{}", k + 1),
+                "-",
+                &format!("fraction of the progeny in the fine branch of D6, parents {class} mm"),
+                Transform::Logistic { lo: 0.0, hi: 1.0 },
+                0.6,
+                (0.3, 0.9),
+            ));
+            p.push(Parameter::new(
+                &format!("gamma_{}", k + 1),
+                "-",
+                &format!("exponent of the fine branch of D6, parents {class} mm"),
+                Transform::LogLogistic { lo: 1e-2, hi: 20.0 },
+                0.9,
+                (0.5, 1.5),
+            ));
+            p.push(Parameter::new(
+                &format!("beta_{}", k + 1),
+                "-",
+                &format!("exponent of the coarse branch of D6, parents {class} mm"),
+                Transform::LogLogistic { lo: 5e-2, hi: 40.0 },
+                4.0,
+                (2.5, 7.0),
+            ));
+        }
         p
     }
 
@@ -711,6 +826,7 @@ impl ForwardModel for AustinModel {
                     let unique = geometry.ln_ratio.len();
                     ClassSetWorkspace {
                         tests,
+                        reference: data.reference.clone(),
                         batch: BatchWorkspace::new(n),
                         geometry,
                         rates: vec![0.0; n],

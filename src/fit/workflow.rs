@@ -85,6 +85,10 @@ pub struct FitOptions {
     /// Global search phase of the back-calculation before its multi-start LM
     /// ([`GlobalSearch::none`] by default: multi-start LM alone).
     pub global: GlobalSearch,
+    /// Give every feed class of the mono-sized tests its own D6 `(phi, gamma, beta)` (the
+    /// thesis's per-class breakage table), the other parents sharing one; refitted from
+    /// the shared fit (back-calculation only).
+    pub per_feed_breakage: bool,
 }
 
 impl Default for FitOptions {
@@ -100,6 +104,7 @@ impl Default for FitOptions {
             one_size: OneSizeSettings::default(),
             covariance: CovarianceKind::Auto,
             global: GlobalSearch::none(),
+            per_feed_breakage: false,
         }
     }
 }
@@ -321,10 +326,108 @@ pub fn fit_dataset(
     options: &FitOptions,
     observer: Option<Observer<'_>>,
 ) -> Result<FitResult, FitError> {
-    match options.method {
-        Method::OneSize => fit_one_size(data, options),
-        Method::BackCalc => fit_backcalc(data, options, observer),
+    match (options.method, options.per_feed_breakage) {
+        (Method::OneSize, true) => Err(FitError::Options(
+            "the one-size-fraction method regresses one D6 on the BII estimates; a D6 per \
+             feed class (--breakage per-feed) needs --method backcalc"
+                .into(),
+        )),
+        (Method::OneSize, false) => fit_one_size(data, options),
+        (Method::BackCalc, false) => fit_backcalc(data, options, observer),
+        (Method::BackCalc, true) => {
+            let own = per_feed_classes(data);
+            // The shared fit first (the user's per-parent fixed values do not apply to it).
+            let shared_options = FitOptions {
+                per_feed_breakage: false,
+                fixed: options
+                    .fixed
+                    .iter()
+                    .filter(|(name, _)| !is_own_breakage_name(name))
+                    .cloned()
+                    .collect(),
+                ..options.clone()
+            };
+            let shared = fit_backcalc(data, &shared_options, None)?;
+            with_own_breakage(data, options, shared, own, observer)
+        }
     }
+}
+
+/// The reference classes holding the feed of a mono-sized test, as a bit mask.
+fn per_feed_classes(data: &FitData) -> u64 {
+    let mut mask = 0u64;
+    for (k, t) in data.tests.iter().enumerate() {
+        let Some(j) = t.feed_class else { continue };
+        let top = data.classes(k).upper_size_mm(j);
+        if let Some(r) = (0..data.reference.n_classes() - 1)
+            .find(|&r| (data.reference.upper_size_mm(r) / top - 1.0).abs() < 1e-9)
+        {
+            if r < 64 {
+                mask |= 1 << r;
+            }
+        }
+    }
+    mask
+}
+
+/// Whether `name` is an own-D6 parameter (`phi_3`, `gamma_3`, `beta_3`).
+fn is_own_breakage_name(name: &str) -> bool {
+    ["phi_", "gamma_", "beta_"].iter().any(|p| {
+        name.strip_prefix(p)
+            .is_some_and(|k| k.parse::<usize>().is_ok())
+    })
+}
+
+/// `shared` refitted with its own D6 for the parent classes of `own` (a bit mask),
+/// starting from the shared D6 for every one of them (the nested point) and keeping what
+/// `shared` knew (one-size analysis, the free form's D5 beside it).
+fn with_own_breakage(
+    data: &FitData,
+    options: &FitOptions,
+    shared: FitResult,
+    own: u64,
+    observer: Option<Observer<'_>>,
+) -> Result<FitResult, FitError> {
+    if own == 0 {
+        return Err(FitError::Options(
+            "--breakage per-feed needs mono-sized feeds (a feed class per test)".into(),
+        ));
+    }
+    let model = AustinModel {
+        own_breakage: own,
+        ..shared.model
+    };
+    let mut start = shared.values();
+    let ns = shared.model.n_selection();
+    for _ in model.own_breakage_classes() {
+        start.extend_from_slice(&shared.values()[ns..ns + 3]);
+    }
+    let mut result = backcalc_model(data, options, model, None, observer, vec![start])?;
+    let mut notes = shared.notes.clone();
+    notes.push(format!(
+        "D6 per feed class: {} parent class(es) with their own (phi, gamma, beta), refitted \
+         from the shared D6 (RMSE {:.3} % with one D6 for every parent, {:.3} % with these)",
+        model.own_breakage_classes().len(),
+        shared.rmse_pct,
+        result.rmse_pct
+    ));
+    notes.append(&mut result.notes);
+    result.notes = notes;
+    result
+        .flags
+        .extend(shared.one_size.iter().flat_map(|a| a.flags.iter().cloned()));
+    result.per_test = test_summaries(
+        data,
+        shared.one_size.as_ref(),
+        &result
+            .per_test
+            .iter()
+            .map(|t| t.rmse_pct)
+            .collect::<Vec<_>>(),
+    );
+    result.one_size = shared.one_size;
+    result.free = shared.free;
+    Ok(result)
 }
 
 fn test_summaries(
@@ -386,6 +489,7 @@ fn fit_one_size(data: &FitData, options: &FitOptions) -> Result<FitResult, FitEr
         convention: options.convention,
         fit_delta: options.fit_delta,
         smoothness: 0.0,
+        own_breakage: 0,
     };
     let layout = apply_fixed(model.parameters(data), &options.fixed, form)?;
     let ns = model.n_selection();
@@ -797,6 +901,7 @@ fn backcalc_with(
         convention: options.convention,
         fit_delta: options.fit_delta,
         smoothness: 0.0,
+        own_breakage: 0,
     };
     backcalc_model(data, options, model, analysis, observer, Vec::new())
 }
@@ -1051,6 +1156,7 @@ fn fit_free(
         convention: options.convention,
         fit_delta: options.fit_delta,
         smoothness: 0.0,
+        own_breakage: 0,
     };
     let layout = apply_fixed(base.parameters(data), &options.fixed, form)?;
     // The user's fixed values hold in every start.
@@ -1166,6 +1272,7 @@ fn base_layout_defaults(data: &FitData, options: &FitOptions, form: SelectionFor
         convention: options.convention,
         fit_delta: options.fit_delta,
         smoothness: 0.0,
+        own_breakage: 0,
     };
     let params = model.parameters(data);
     match apply_fixed(params.clone(), &options.fixed, form) {

@@ -51,6 +51,14 @@ enum SelectionArg {
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
+enum BreakageArg {
+    /// One D6 for every parent class.
+    Shared,
+    /// Its own D6 for every feed class of the mono-sized tests.
+    PerFeed,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
 enum ConventionArg {
     /// Upper size of the class (Austin; the project default).
     Upper,
@@ -110,6 +118,11 @@ pub struct FitArgs {
     /// Fit delta (non-normalisable breakage, D6); default delta = 0.
     #[arg(long)]
     delta: bool,
+    /// Breakage function D6: one for every parent (shared), or its own (phi, gamma,
+    /// beta) for every feed class of the mono-sized tests, the other parents sharing one
+    /// (per-feed, the thesis's per-class table; parameters phi_k, gamma_k, beta_k).
+    #[arg(long, value_enum, default_value = "shared")]
+    breakage: BreakageArg,
     /// Hold a parameter fixed, NAME=VALUE (repeatable or comma-separated), e.g.
     /// --fix lambda=3 --fix beta=5.
     #[arg(long, value_delimiter = ',')]
@@ -167,6 +180,7 @@ fn options(args: &FitArgs) -> Result<FitOptions> {
             ConventionArg::Geometric => SizeConvention::GeometricMean,
         },
         fit_delta: args.delta,
+        per_feed_breakage: matches!(args.breakage, BreakageArg::PerFeed),
         objective: match args.objective {
             ObjectiveArg::Relative => Objective::RelativeRetained { floor: args.floor },
             ObjectiveArg::Passing => Objective::AbsolutePassing,
