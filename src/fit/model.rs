@@ -984,6 +984,17 @@ mod tests {
                 },
                 vec![0.6, 1.0, 0.6, 0.9, 3.0, 0.0],
             ),
+            // Own D6 for reference classes 0 and 2 (test A's feed and test C's): test B's
+            // parents on the other series match none of them and share the common D6.
+            (
+                AustinModel {
+                    own_breakage: 0b101,
+                    ..AustinModel::default()
+                },
+                vec![
+                    0.9, 1.2, 2.0, 2.8, 0.7, 0.8, 4.0, 0.0, 0.5, 0.6, 3.0, 0.85, 1.1, 6.0,
+                ],
+            ),
             // The free form on 12 reference classes; test B's classes (another series)
             // interpolate and extrapolate them.
             (
@@ -1094,6 +1105,56 @@ mod tests {
             ..model
         };
         assert_eq!(unpenalised.n_penalties(&data), 0);
+    }
+
+    #[test]
+    fn own_breakage_at_the_shared_values_is_the_shared_model() {
+        let data = data();
+        let shared = AustinModel::default();
+        let own = AustinModel {
+            own_breakage: 0b101,
+            ..shared
+        };
+        let values = vec![0.9, 1.2, 2.0, 2.8, 0.7, 0.8, 4.0, 0.0];
+        let mut nested = values.clone();
+        for _ in 0..2 {
+            nested.extend_from_slice(&values[4..7]);
+        }
+        assert_eq!(own.parameters(&data).len(), 14);
+        assert_eq!(own.parameters(&data)[8].name, "phi_1");
+        assert_eq!(own.parameters(&data)[11].name, "phi_3");
+        let predict = |m: &AustinModel, v: &[f64]| {
+            let mut ws = m.workspace(&data);
+            let mut out = Predictions::for_data(&data);
+            m.predict(v, &data, &mut ws, &mut out).unwrap();
+            out
+        };
+        let (a, b) = (predict(&shared, &values), predict(&own, &nested));
+        for k in 0..data.tests.len() {
+            for l in 0..3 {
+                for (x, y) in a.fractions(k, l).iter().zip(b.fractions(k, l)) {
+                    assert!((x - y).abs() < 1e-14);
+                }
+            }
+        }
+        // The ore model tabulates the per-parent breakage: the same system as the fit's.
+        let mut moved = nested.clone();
+        moved[9] = 1.1;
+        let ore = own.ore_model(&moved, &data.reference);
+        let tabulated = ore.breakage.matrix(&data.reference).unwrap();
+        let direct = own.batch(&moved, &data.reference, &data.reference).unwrap();
+        for j in 0..data.reference.n_classes() - 1 {
+            assert_eq!(
+                tabulated.cumulative_column(j),
+                direct.breakage().cumulative_column(j)
+            );
+        }
+        // Swapped branches of an own D6 are refused like the shared ones.
+        let mut swapped = nested.clone();
+        swapped[9] = 5.0;
+        let mut ws = own.workspace(&data);
+        let mut out = Predictions::for_data(&data);
+        assert!(own.predict(&swapped, &data, &mut ws, &mut out).is_err());
     }
 
     #[test]

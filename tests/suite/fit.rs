@@ -1459,6 +1459,45 @@ mod free_form {
         );
         assert!(d5.rmse_pct > 3.0 * fit.rmse_pct, "D5 {}", d5.rmse_pct);
         assert!(n_inside >= 11, "{inside:?}");
+        // With its own D6 per feed class (the generator's per-parent table) the fit
+        // reaches the noise, and the intervals hold the published per-class values.
+        let per_feed = fit_dataset(
+            &data,
+            &FitOptions {
+                per_feed_breakage: true,
+                ..free()
+            },
+            None,
+        )
+        .unwrap();
+        assert!(per_feed.converged(), "{:?}", per_feed.status);
+        let published = [
+            (5.3, 0.85, 0.81),
+            (5.18, 0.86, 0.82),
+            (5.11, 0.96, 0.82),
+            (5.49, 0.98, 0.83),
+            (5.13, 0.90, 0.82),
+        ];
+        let mut held = 0;
+        for (k, (beta, gamma, phi)) in published.iter().enumerate() {
+            for (name, truth) in [("phi", phi), ("gamma", gamma), ("beta", beta)] {
+                let p = per_feed.parameter(&format!("{name}_{}", k + 1)).unwrap();
+                let (lo, hi) = p.ci95.unwrap();
+                held += usize::from((lo..=hi).contains(truth));
+            }
+        }
+        println!(
+            "malachite with a D6 per feed class: RMSE {:.3} % ({:.2} x the noise level), \
+             {held}/15 published D6 values inside their intervals",
+            per_feed.rmse_pct,
+            per_feed.rmse_pct / noise_level
+        );
+        assert!(
+            per_feed.rmse_pct <= 1.5 * noise_level,
+            "{} vs {noise_level}",
+            per_feed.rmse_pct
+        );
+        assert!(held >= 13, "{held}/15");
         // Breakage as published (thesis averages 0.82 / 0.90 / 5.13, per class 0.81-0.83,
         // 0.85-0.98, 5.1-5.5).
         for (name, lo, hi) in [
