@@ -1124,33 +1124,7 @@ fn fit_free(
         ..options.clone()
     };
     let d5 = fit_backcalc(data, &d5_options, None)?;
-    let d5_values = d5.values();
-    let rates = d5
-        .model
-        .rates(&d5_values, &data.reference)
-        .map_err(|e| FitError::StartFailed(e.to_string()))?;
-    let ns_d5 = d5.model.n_selection();
-    let mut start: Vec<f64> = rates[..knots].iter().map(|r| r.clamp(1e-8, 1e2)).collect();
-    start.extend_from_slice(&d5_values[ns_d5..]);
-    let mut starts = vec![start.clone()];
-    // D5's D6 may be bent to compromise with rates it cannot follow (on a bump of the
-    // rates, phi and gamma run to their bounds): the D5 rates with D6 at its defaults too.
-    let defaults = base_layout_defaults(data, options, form);
-    let mut v = start.clone();
-    v[knots..].copy_from_slice(&defaults[knots..]);
-    starts.push(v);
-    // The first-order rates of the feed classes (D4) where the data have them.
-    if let Some(a) = &d5.one_size {
-        let mut v = start.clone();
-        for f in &a.first_order {
-            if let Some(k) = (0..knots).find(|&k| {
-                (d5.model.class_size_mm(&data.reference, k) - f.size_mm).abs() <= 1e-9 * f.size_mm
-            }) {
-                v[k] = f.rate_per_min.clamp(1e-8, 1e2);
-            }
-        }
-        starts.push(v);
-    }
+    let mut starts = free_starts(data, options, &d5, form)?;
     let base = AustinModel {
         selection: form,
         convention: options.convention,
@@ -1168,45 +1142,7 @@ fn fit_free(
         }
     }
     let start = starts[0].clone();
-    let quick = Fitter {
-        spread_starts: 0,
-        parallel: false,
-        ..options.fitter
-    };
-    let mut trials = Vec::with_capacity(SMOOTHNESS_GRID.len());
-    let mut fits: Vec<Vec<f64>> = Vec::with_capacity(SMOOTHNESS_GRID.len());
-    let mut warm: Option<Vec<f64>> = None;
-    for &weight in &SMOOTHNESS_GRID {
-        let model = AustinModel {
-            smoothness: weight,
-            ..base
-        };
-        let problem =
-            BatchProblem::new(&model, data, options.objective).map_err(FitError::Options)?;
-        let mut these = starts.clone();
-        these.extend(warm.clone());
-        let best = quick.fit(&problem, &layout, &these, None).best().clone();
-        if !best.ssr.is_finite() {
-            continue;
-        }
-        let heldout = crossval::leave_one_time_out(
-            &model,
-            data,
-            &layout,
-            &best.values,
-            options.objective,
-            options.fitter.lm,
-        )
-        .map_err(FitError::StartFailed)?;
-        trials.push(SmoothnessTrial {
-            weight,
-            ssr: data_ssr(&problem, &best.values).unwrap_or(best.ssr),
-            heldout_ssr: heldout.ssr,
-            heldout_rmse_pct: heldout.rmse_pct,
-        });
-        warm = Some(best.values.clone());
-        fits.push(best.values);
-    }
+    let (trials, fits) = smoothness_scan(data, options, base, &layout, &starts)?;
     let chosen = (0..trials.len())
         .filter(|&k| trials[k].heldout_ssr.is_finite())
         .min_by(|&a, &b| trials[a].heldout_ssr.total_cmp(&trials[b].heldout_ssr))
@@ -1262,6 +1198,99 @@ fn fit_free(
         d5: Box::new(d5),
     });
     Ok(result)
+}
+
+/// Starts of the free form (D23) from the D5 fit `d5`: its rates per reference class
+/// with its D6, the same rates with D6 at its defaults (D5's D6 may be bent to compromise
+/// with rates it cannot follow: on a bump of the rates phi and gamma run to their
+/// bounds), and the first-order rates (D4) of the feed classes where the data have them.
+fn free_starts(
+    data: &FitData,
+    options: &FitOptions,
+    d5: &FitResult,
+    form: SelectionForm,
+) -> Result<Vec<Vec<f64>>, FitError> {
+    let knots = form_knots(form);
+    let d5_values = d5.values();
+    let rates = d5
+        .model
+        .rates(&d5_values, &data.reference)
+        .map_err(|e| FitError::StartFailed(e.to_string()))?;
+    let ns_d5 = d5.model.n_selection();
+    let mut start: Vec<f64> = rates[..knots].iter().map(|r| r.clamp(1e-8, 1e2)).collect();
+    start.extend_from_slice(&d5_values[ns_d5..]);
+    let mut starts = vec![start.clone()];
+    // D5's D6 may be bent to compromise with rates it cannot follow (on a bump of the
+    // rates, phi and gamma run to their bounds): the D5 rates with D6 at its defaults too.
+    let defaults = base_layout_defaults(data, options, form);
+    let mut v = start.clone();
+    v[knots..].copy_from_slice(&defaults[knots..]);
+    starts.push(v);
+    // The first-order rates of the feed classes (D4) where the data have them.
+    if let Some(a) = &d5.one_size {
+        let mut v = start.clone();
+        for f in &a.first_order {
+            if let Some(k) = (0..knots).find(|&k| {
+                (d5.model.class_size_mm(&data.reference, k) - f.size_mm).abs() <= 1e-9 * f.size_mm
+            }) {
+                v[k] = f.rate_per_min.clamp(1e-8, 1e2);
+            }
+        }
+        starts.push(v);
+    }
+    Ok(starts)
+}
+
+/// The free form fitted at every weight of [`SMOOTHNESS_GRID`] (from `starts` and the
+/// previous weight's optimum) and cross-validated by leaving out each grinding time: the
+/// trials and their optima.
+fn smoothness_scan(
+    data: &FitData,
+    options: &FitOptions,
+    base: AustinModel,
+    layout: &ParameterLayout,
+    starts: &[Vec<f64>],
+) -> Result<(Vec<SmoothnessTrial>, Vec<Vec<f64>>), FitError> {
+    let quick = Fitter {
+        spread_starts: 0,
+        parallel: false,
+        ..options.fitter
+    };
+    let mut trials = Vec::with_capacity(SMOOTHNESS_GRID.len());
+    let mut fits: Vec<Vec<f64>> = Vec::with_capacity(SMOOTHNESS_GRID.len());
+    let mut warm: Option<Vec<f64>> = None;
+    for &weight in &SMOOTHNESS_GRID {
+        let model = AustinModel {
+            smoothness: weight,
+            ..base
+        };
+        let problem =
+            BatchProblem::new(&model, data, options.objective).map_err(FitError::Options)?;
+        let mut these = starts.to_vec();
+        these.extend(warm.clone());
+        let best = quick.fit(&problem, layout, &these, None).best().clone();
+        if !best.ssr.is_finite() {
+            continue;
+        }
+        let heldout = crossval::leave_one_time_out(
+            &model,
+            data,
+            layout,
+            &best.values,
+            options.objective,
+            options.fitter.lm,
+        )
+        .map_err(FitError::StartFailed)?;
+        trials.push(SmoothnessTrial {
+            weight,
+            ssr: data_ssr(&problem, &best.values).unwrap_or(best.ssr),
+            heldout_ssr: heldout.ssr,
+            heldout_rmse_pct: heldout.rmse_pct,
+        });
+        warm = Some(best.values.clone());
+        fits.push(best.values);
+    }
+    Ok((trials, fits))
 }
 
 /// Default values of the free form's parameters (D6 at its defaults, user-fixed values
