@@ -15,6 +15,10 @@
 //!   rebuilds D5/D6 with powers and solves through `BatchGrinding::solve` (the prediction
 //!   path, which switches to the matrix exponential at a Reid amplification of 1e3): what
 //!   the fit costs without the fit-specific evaluation of `AustinModel`.
+//! - `free_form`, `free_form_per_feed`: `grindkin fit --selection free` (the D5 fit, then
+//!   the free-form rates of D23 at seven roughness weights, each cross-validated over the
+//!   nine times, then the final fit with uncertainty), and the same with a D6 per feed
+//!   class (`--breakage per-feed`): the ratio to `backcalc` is what the free form costs.
 //!
 //! Target: `backcalc` under 50 ms on the project's 2-core machine. Report the times as
 //! ratios to `forward_evaluation` measured in the same run, since the machine is shared.
@@ -128,6 +132,22 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(fit_dataset(&data, &with_global, None).unwrap().ssr))
         });
     }
+    let free = FitOptions {
+        selection: SelectionChoice::Free,
+        ..options.clone()
+    };
+    group.sample_size(10);
+    group.bench_function("free_form", |b| {
+        b.iter(|| black_box(fit_dataset(&data, &free, None).unwrap().ssr))
+    });
+    let per_feed = FitOptions {
+        per_feed_breakage: true,
+        ..free
+    };
+    group.bench_function("free_form_per_feed", |b| {
+        b.iter(|| black_box(fit_dataset(&data, &per_feed, None).unwrap().ssr))
+    });
+    group.sample_size(30);
     let one = FitOptions {
         method: Method::OneSize,
         ..options
