@@ -21,6 +21,7 @@
 //! | `non_normalizable_breakage` | D6 with `Phi_j = Phi (s_j/s_1)^-delta` | `delta` |
 //! | `coarse_abnormal_breakage` | D5's coarse-size factor `1 / (1 + (x/mu)^Lambda)` | `mu`, `lambda` |
 //! | `selection_shape` | a free-form rate per class held smooth by D23's roughness penalty (weight [`SHAPE_SMOOTHNESS`]) instead of D5 | one rate per reference class, replacing `a`, `alpha` (and `mu`, `lambda`) |
+//! | `per_parent_breakage` | every feed class of the mono-sized tests its own D6 (the thesis's per-class table), the other parents sharing one | `phi_k`, `gamma_k`, `beta_k` per feed class |
 //! | `chipping` | a surface-breakage rate `k_c` of every class whose chips land below a chip size `x_c` as `(x/x_c)^1` | `k_c`, `x_c` |
 //! | `blend_interaction` | blend components' rates scaled by an energy split and a pairwise excess efficiency ([`crate::blend`]) | `theta`, `beta_km` |
 
@@ -144,6 +145,7 @@ pub fn all_effects() -> Vec<&'static dyn Effect> {
         &Chipping,
         &BlendInteraction,
         &SelectionShape,
+        &PerParentBreakage,
     ]
 }
 
@@ -481,6 +483,46 @@ impl Effect for SelectionShape {
     fn configure(&self, base: &mut AustinModel, data: &FitData) {
         base.selection = SelectionForm::free_for(data);
         base.smoothness = SHAPE_SMOOTHNESS;
+    }
+}
+
+/// `per_parent_breakage`: the progeny distribution changes from one parent class to the
+/// next without a trend in size (the thesis tabulates `(phi, gamma, beta)` per feed
+/// class): every feed class of the mono-sized tests gets its own D6.
+#[derive(Debug, Clone, Copy)]
+pub struct PerParentBreakage;
+
+/// Hidden in synthetic data as: each of the four feed classes its own D6, `phi`, `gamma`
+/// and `beta` moved at random by up to 0.12, 0.3 and 1.5 from the ore's, which the other
+/// parents keep ([`crate::synth::forms::per_parent_draw`]; the held-out form moves every
+/// parent by about half of that).
+impl HiddenEffect for PerParentBreakage {
+    fn identifier(&self) -> &'static str {
+        "per_parent_breakage"
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        crate::synth::forms::per_parent_draw(draw, [0.12, 0.3, 1.5], true)
+    }
+}
+
+impl Effect for PerParentBreakage {
+    fn explanation(&self) -> &'static str {
+        "the progeny distribution changes from one parent size to the next without a trend \
+         (mineralogy or texture that differs between sizes): each feed class breaks into \
+         its own distribution, as the thesis tabulates per class"
+    }
+    fn extension(&self) -> &'static str {
+        "D6 with its own (phi_k, gamma_k, beta_k) for every feed class, the other parents \
+         sharing (phi, gamma, beta)"
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::bii_fan_out(evidence)
+    }
+    fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
+        model.own_breakage == 0 && !effects.contains(&HiddenEffect::identifier(self))
+    }
+    fn configure(&self, base: &mut AustinModel, data: &FitData) {
+        base.own_breakage = crate::fit::workflow::per_feed_classes(data);
     }
 }
 

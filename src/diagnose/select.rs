@@ -494,6 +494,21 @@ pub fn extend_ore<'a>(
             is_new[k] = false;
         }
     }
+    // Own D6 per feed class start at the current shared D6: the nested point.
+    let to_own = extended.base.own_breakage != 0 && model.base.own_breakage == 0;
+    if to_own {
+        let n_base = model.base.parameters(data).len();
+        let ns = model.base.n_selection();
+        let shared = [values[ns], values[ns + 1], values[ns + 2]];
+        for (k, p) in params.iter().enumerate() {
+            for (prefix, v) in ["phi_", "gamma_", "beta_"].iter().zip(shared) {
+                if k >= n_base && p.name.starts_with(prefix) {
+                    start[k] = v;
+                    is_new[k] = false;
+                }
+            }
+        }
+    }
     // Spread only the new parameters: the others keep the current optimum.
     let spread_layout = ParameterLayout::new(
         params
@@ -531,7 +546,7 @@ pub fn extend_ore<'a>(
     // Every parameter spread: the current optimum may sit in a corner the extension does
     // not want (e.g. a baseline D6 with phi at 1 and gamma = beta, compromising with a
     // strength distribution).
-    if !to_free {
+    if !to_free && !to_own {
         let full_layout = ParameterLayout::new(params.clone()).map_err(DiagnoseError::Fit)?;
         starts.extend(full_layout.spread_starts(settings.full_starts, 0));
     }

@@ -353,8 +353,9 @@ pub fn fit_dataset(
     }
 }
 
-/// The reference classes holding the feed of a mono-sized test, as a bit mask.
-fn per_feed_classes(data: &FitData) -> u64 {
+/// The reference classes holding the feed of a mono-sized test, as a bit mask (the
+/// parents `--breakage per-feed` gives a D6 of their own).
+pub fn per_feed_classes(data: &FitData) -> u64 {
     let mut mask = 0u64;
     for (k, t) in data.tests.iter().enumerate() {
         let Some(j) = t.feed_class else { continue };

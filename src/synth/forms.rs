@@ -15,7 +15,7 @@
 //! | `coarse_abnormal_breakage` | `sharp_step` | D5's coarse factor with `Lambda` in [5, 9] and `mu` in [3, 4] mm: a step-like fall-off over the coarsest feed (§6.4 (b)) |
 //! | `chipping` | `finest_classes` | chips into the finest one, two or three classes (chip size 0.075, 0.106 or 0.150 mm), rate `k_c` in [0.01, 0.04] 1/min (§6.5 (b)) |
 //! | `selection_shape` | `broken_power_law` | two power laws meeting at a break size in [0.5, 2] mm, exponents [0.3, 0.8] above and [1.6, 2.4] below (§6.7) |
-//! | (outside the list) | `per_parent_breakage` | every parent class its own D6 (phi +- 0.08, gamma +- 0.15, beta +- 0.8 around the ore's, at random): the malachite case; the right answer is a named misfit or `none`, never a confident wrong effect |
+//! | `per_parent_breakage` | `small_spread` | every parent class its own D6 (phi +- 0.08, gamma +- 0.15, beta +- 0.8 around the ore's, at random), where the effect's own generator moves only the four feed classes, by up to 0.12, 0.3 and 1.5 |
 //!
 //! Every form draws from the same base ores as [`crate::synth::hidden`] (power-law D5,
 //! normalisable D6) and is sieved the same way; [`all_forms`] lists them. The datasets
@@ -47,9 +47,6 @@ impl std::fmt::Debug for Form {
         write!(f, "{}/{}", self.effect, self.name)
     }
 }
-
-/// The label of the form whose effect is not in the diagnosis list.
-pub const UNLISTED: &str = "per_parent_breakage";
 
 impl HiddenEffect for Form {
     fn identifier(&self) -> &'static str {
@@ -102,9 +99,9 @@ pub fn all_forms() -> Vec<Form> {
             draw: broken_power_law,
         },
         Form {
-            effect: UNLISTED,
-            name: UNLISTED,
-            draw: per_parent_breakage,
+            effect: "per_parent_breakage",
+            name: "small_spread",
+            draw: |draw| per_parent_draw(draw, [0.08, 0.15, 0.8], false),
         },
     ]
 }
@@ -334,16 +331,27 @@ fn broken_power_law(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
     ))
 }
 
-fn per_parent_breakage(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+/// A random ore whose parent classes have their own D6: `phi`, `gamma`, `beta` each
+/// moved at random by up to `spread` (`[phi, gamma, beta]`) from the ore's, for every
+/// parent class, or (`feed_classes_only`) for the four feed classes of the hidden-effect
+/// tests only, the other parents keeping the ore's D6.
+pub fn per_parent_draw(
+    draw: &mut HiddenDraw<'_>,
+    spread: [f64; 3],
+    feed_classes_only: bool,
+) -> Result<Hidden, SolveError> {
     let ore = draw.ore(false);
     let classes = draw.classes().clone();
     let b = ore.breakage;
     let n = classes.n_classes();
     let d6: Vec<(f64, f64, f64)> = (0..n - 1)
-        .map(|_| {
-            let phi = (b.phi + draw.uniform(-0.08, 0.08)).clamp(0.05, 0.95);
-            let gamma = (b.gamma + draw.uniform(-0.15, 0.15)).max(0.3);
-            let beta = (b.beta + draw.uniform(-0.8, 0.8)).max(gamma + 1.0);
+        .map(|j| {
+            if feed_classes_only && !crate::synth::hidden::HIDDEN_FEED_CLASSES.contains(&j) {
+                return (b.phi, b.gamma, b.beta);
+            }
+            let phi = (b.phi + draw.uniform(-spread[0], spread[0])).clamp(0.05, 0.95);
+            let gamma = (b.gamma + draw.uniform(-spread[1], spread[1])).max(0.3);
+            let beta = (b.beta + draw.uniform(-spread[2], spread[2])).max(gamma + 1.0);
             (phi, gamma, beta)
         })
         .collect();

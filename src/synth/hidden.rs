@@ -137,6 +137,9 @@ pub const HIDDEN_TIMES_MIN: [f64; 8] = [0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 30
 /// Feed classes: -4.75+3.35, -2.36+1.70, -1.18+0.85, -0.600+0.425 mm.
 const FEED_CLASSES: [usize; 4] = [0, 2, 4, 6];
 
+/// The classes of [`hidden_classes`] holding the four feeds of a hidden-effect dataset.
+pub const HIDDEN_FEED_CLASSES: [usize; 4] = FEED_CLASSES;
+
 fn uniform(r: &mut Rng, lo: f64, hi: f64) -> f64 {
     r.random_range(lo..hi)
 }

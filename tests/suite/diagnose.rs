@@ -318,7 +318,7 @@ mod cli {
         crate::support::json_of(&["diagnose", dataset.to_str().unwrap(), "--json"])
     }
 
-    const IDENTIFIERS: [&str; 7] = [
+    const IDENTIFIERS: [&str; 8] = [
         "fines_cushioning",
         "strength_distribution",
         "non_normalizable_breakage",
@@ -326,6 +326,7 @@ mod cli {
         "chipping",
         "blend_interaction",
         "selection_shape",
+        "per_parent_breakage",
     ];
 
     /// The keys of issue 6, with their types, common to every diagnosis.
@@ -578,7 +579,7 @@ mod bundled {
     }
 
     #[test]
-    fn malachite_rates_do_not_follow_d5_and_the_rest_is_reported_as_unexplained() {
+    fn malachite_rates_do_not_follow_d5_and_its_breakage_is_per_feed_class() {
         let d = diagnosis_of("malachite");
         // The published rates drop 5 and 10 times between neighbouring feed classes: no
         // D5 curve follows them (coarse_abnormal_breakage needs alpha = 12, 4.4 % RMSE).
@@ -599,11 +600,12 @@ mod bundled {
             .unwrap();
         assert_eq!(peak, 3, "{rates:?}");
         assert!((2.7..3.1).contains(&value), "{value}");
-        assert!(d.final_rmse_pct < 1.0, "{}", d.final_rmse_pct);
-        // One D6 for every parent cannot follow the thesis's per-parent breakage: the
-        // tool says so instead of claiming a fit.
-        assert!(d.misfit_left, "variance ratio {}", d.after.variance_ratio);
-        assert!(d.notes.iter().any(|n| n.contains("standing in")));
+        // Then the thesis's per-class breakage table: a D6 per feed class takes the
+        // gap to the noise (0.246 %, the true model's level 0.258 %).
+        assert_eq!(d.identifiers(), ["selection_shape", "per_parent_breakage"]);
+        assert!(d.final_rmse_pct < 0.3, "{}", d.final_rmse_pct);
+        assert!(!d.misfit_left, "variance ratio {}", d.after.variance_ratio);
+        assert!(d.after.consistent_with_noise);
     }
 }
 
