@@ -302,8 +302,7 @@ impl Geometry {
         let ln_parent = (0..n - 1)
             .map(|j| (s[j] / reference.sieves_mm()[0]).ln())
             .collect();
-        let knots = knot_ln_sizes(reference, convention);
-        let knot = ln_size.iter().map(|&u| knot_position(&knots, u)).collect();
+        let knot = knot_map(classes, reference, convention);
         Self {
             n,
             ln_size,
@@ -313,6 +312,19 @@ impl Geometry {
             knot,
         }
     }
+}
+
+/// Per class of `classes` but the pan: where its representative size falls among the
+/// free-form knots of `reference` ([`knot_position`]).
+fn knot_map(
+    classes: &SizeClasses,
+    reference: &SizeClasses,
+    convention: SizeConvention,
+) -> Vec<(usize, f64)> {
+    let knots = knot_ln_sizes(reference, convention);
+    (0..classes.n_classes() - 1)
+        .map(|k| knot_position(&knots, convention.size_mm(classes, k).ln()))
+        .collect()
 }
 
 /// `ln x` [ln mm] of the free-form knots: the representative sizes of the reference
@@ -402,9 +414,11 @@ impl AustinModel {
                 convention: self.convention,
             },
             None => {
-                let geometry = Geometry::new(classes, reference, self.convention);
+                // Only the knot positions: `batch` comes here on every evaluation of an
+                // effect model, where the D6 size ratios of a full `Geometry` go unused.
+                let knot = knot_map(classes, reference, self.convention);
                 let mut rates = vec![0.0; classes.n_classes()];
-                self.free_rates(values, &geometry, &mut rates);
+                self.free_rates(values, &knot, &mut rates);
                 SelectionFunction::Tabulated {
                     rates_per_min: rates,
                 }
@@ -532,11 +546,11 @@ impl AustinModel {
         Ok(())
     }
 
-    /// The free-form rates (D23) of `values` on the classes of `geometry` into `rates`
-    /// (pan last, 0).
-    fn free_rates(&self, values: &[f64], geometry: &Geometry, rates: &mut [f64]) {
+    /// The free-form rates (D23) of `values` into `rates` for the classes placed among the
+    /// knots by `knot` (one per class but the pan; the pan last, 0).
+    fn free_rates(&self, values: &[f64], knot: &[(usize, f64)], rates: &mut [f64]) {
         let n_knots = self.n_selection();
-        for (r, &(k, w)) in rates.iter_mut().zip(&geometry.knot) {
+        for (r, &(k, w)) in rates.iter_mut().zip(knot) {
             let lo = values[k].ln();
             let hi = if k + 1 < n_knots {
                 values[k + 1].ln()
@@ -545,7 +559,7 @@ impl AustinModel {
             };
             *r = ((1.0 - w) * lo + w * hi).exp();
         }
-        rates[geometry.n - 1] = 0.0;
+        rates[knot.len()] = 0.0;
     }
 
     /// Fills `set.rates` with the selection rates of `values`.
@@ -569,7 +583,7 @@ impl AustinModel {
                         values[k]
                     )));
                 }
-                self.free_rates(values, g, &mut set.rates);
+                self.free_rates(values, &g.knot, &mut set.rates);
             }
             Some(sel) => {
                 let ln_a = sel.a_per_min.ln();
@@ -641,6 +655,38 @@ impl AustinModel {
     pub fn class_size_mm(&self, classes: &SizeClasses, k: usize) -> f64 {
         self.convention.size_mm(classes, k)
     }
+}
+
+/// D6's `phi`, `gamma` and `beta` with their bounds and starts, named with `suffix`
+/// (`""` for the shared D6, `"_3"` for the own D6 of reference class 3) and described
+/// with `whose` appended.
+fn d6_parameters(suffix: &str, whose: &str) -> [Parameter; 3] {
+    [
+        Parameter::new(
+            &format!("phi{suffix}"),
+            "-",
+            &format!("fraction of the progeny in the fine (gamma) branch of D6{whose}"),
+            Transform::Logistic { lo: 0.0, hi: 1.0 },
+            0.6,
+            (0.3, 0.9),
+        ),
+        Parameter::new(
+            &format!("gamma{suffix}"),
+            "-",
+            &format!("exponent of the fine branch of D6{whose}"),
+            Transform::LogLogistic { lo: 1e-2, hi: 20.0 },
+            0.9,
+            (0.5, 1.5),
+        ),
+        Parameter::new(
+            &format!("beta{suffix}"),
+            "-",
+            &format!("exponent of the coarse branch of D6{whose}"),
+            Transform::LogLogistic { lo: 5e-2, hi: 40.0 },
+            4.0,
+            (2.5, 7.0),
+        ),
+    ]
 }
 
 /// Refuses D6 parameters whose branches are swapped (`gamma >= beta`): D6 labels the fine
@@ -744,30 +790,7 @@ impl ForwardModel for AustinModel {
                 (1.5, 5.0),
             ));
         }
-        p.push(Parameter::new(
-            "phi",
-            "-",
-            "fraction of the progeny in the fine (gamma) branch of D6",
-            Transform::Logistic { lo: 0.0, hi: 1.0 },
-            0.6,
-            (0.3, 0.9),
-        ));
-        p.push(Parameter::new(
-            "gamma",
-            "-",
-            "exponent of the fine branch of D6",
-            Transform::LogLogistic { lo: 1e-2, hi: 20.0 },
-            0.9,
-            (0.5, 1.5),
-        ));
-        p.push(Parameter::new(
-            "beta",
-            "-",
-            "exponent of the coarse branch of D6",
-            Transform::LogLogistic { lo: 5e-2, hi: 40.0 },
-            4.0,
-            (2.5, 7.0),
-        ));
+        p.extend(d6_parameters("", ""));
         let delta = Parameter::new(
             "delta",
             "-",
@@ -782,31 +805,8 @@ impl ForwardModel for AustinModel {
             delta.fixed_at(0.0)
         });
         for k in self.own_breakage_classes() {
-            let class = data.reference.label(k);
-            p.push(Parameter::new(
-                &format!("phi_{}", k + 1),
-                "-",
-                &format!("fraction of the progeny in the fine branch of D6, parents {class} mm"),
-                Transform::Logistic { lo: 0.0, hi: 1.0 },
-                0.6,
-                (0.3, 0.9),
-            ));
-            p.push(Parameter::new(
-                &format!("gamma_{}", k + 1),
-                "-",
-                &format!("exponent of the fine branch of D6, parents {class} mm"),
-                Transform::LogLogistic { lo: 1e-2, hi: 20.0 },
-                0.9,
-                (0.5, 1.5),
-            ));
-            p.push(Parameter::new(
-                &format!("beta_{}", k + 1),
-                "-",
-                &format!("exponent of the coarse branch of D6, parents {class} mm"),
-                Transform::LogLogistic { lo: 5e-2, hi: 40.0 },
-                4.0,
-                (2.5, 7.0),
-            ));
+            let parents = format!(", parents {} mm", data.reference.label(k));
+            p.extend(d6_parameters(&format!("_{}", k + 1), &parents));
         }
         p
     }

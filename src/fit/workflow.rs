@@ -353,6 +353,18 @@ pub fn fit_dataset(
     }
 }
 
+/// `result` takes over the one-size analysis `one_size` of the data: its flags, the
+/// per-test summaries it feeds (first-order rates, per-test D6) beside `result`'s own
+/// RMSE per test, and the analysis itself.
+fn adopt_one_size(data: &FitData, result: &mut FitResult, one_size: Option<OneSizeAnalysis>) {
+    if let Some(a) = &one_size {
+        result.flags.extend(a.flags.iter().cloned());
+    }
+    let rmse: Vec<Option<f64>> = result.per_test.iter().map(|t| t.rmse_pct).collect();
+    result.per_test = test_summaries(data, one_size.as_ref(), &rmse);
+    result.one_size = one_size;
+}
+
 /// The reference classes holding the feed of a mono-sized test, as a bit mask (the
 /// parents `--breakage per-feed` gives a D6 of their own).
 pub fn per_feed_classes(data: &FitData) -> u64 {
@@ -414,19 +426,7 @@ fn with_own_breakage(
     ));
     notes.append(&mut result.notes);
     result.notes = notes;
-    result
-        .flags
-        .extend(shared.one_size.iter().flat_map(|a| a.flags.iter().cloned()));
-    result.per_test = test_summaries(
-        data,
-        shared.one_size.as_ref(),
-        &result
-            .per_test
-            .iter()
-            .map(|t| t.rmse_pct)
-            .collect::<Vec<_>>(),
-    );
-    result.one_size = shared.one_size;
+    adopt_one_size(data, &mut result, shared.one_size);
     result.free = shared.free;
     Ok(result)
 }
@@ -792,21 +792,11 @@ fn fit_backcalc(
         notes.extend(note);
     }
     if let Some(a) = &analysis {
-        result.flags.extend(a.flags.iter().cloned());
         notes.extend(a.notes.iter().cloned());
     }
     notes.append(&mut result.notes);
     result.notes = notes;
-    result.per_test = test_summaries(
-        data,
-        analysis.as_ref(),
-        &result
-            .per_test
-            .iter()
-            .map(|t| t.rmse_pct)
-            .collect::<Vec<_>>(),
-    );
-    result.one_size = analysis;
+    adopt_one_size(data, &mut result, analysis);
     Ok(result)
 }
 
@@ -1180,19 +1170,7 @@ fn fit_free(
     ));
     notes.append(&mut result.notes);
     result.notes = notes;
-    result
-        .flags
-        .extend(d5.one_size.iter().flat_map(|a| a.flags.iter().cloned()));
-    result.per_test = test_summaries(
-        data,
-        d5.one_size.as_ref(),
-        &result
-            .per_test
-            .iter()
-            .map(|t| t.rmse_pct)
-            .collect::<Vec<_>>(),
-    );
-    result.one_size = d5.one_size.clone();
+    adopt_one_size(data, &mut result, d5.one_size.clone());
     result.free = Some(FreeSelection {
         trials,
         chosen_weight,

@@ -196,25 +196,28 @@ fn time_factor(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
     ))
 }
 
+/// Five-point Gauss-Hermite rule for a standard normal: nodes and weights
+/// (probabilists' Hermite, weights summing to 1).
+const NODES: [f64; 5] = [
+    -2.856_970_013_872_806,
+    -1.355_626_179_974_266,
+    0.0,
+    1.355_626_179_974_266,
+    2.856_970_013_872_806,
+];
+/// The weights of [`NODES`].
+const WEIGHTS: [f64; 5] = [
+    0.011_257_411_327_720_69,
+    0.222_075_922_005_612_6,
+    0.533_333_333_333_333_3,
+    0.222_075_922_005_612_6,
+    0.011_257_411_327_720_69,
+];
+
 fn lognormal_strength(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
     let ore = draw.ore(false);
     let system = ore.system(draw.classes())?;
     let sigma = draw.uniform(0.7, 1.2);
-    // Five-point Gauss-Hermite rule for a standard normal: nodes and weights.
-    const NODES: [f64; 5] = [
-        -2.856_970_013_872_806,
-        -1.355_626_179_974_266,
-        0.0,
-        1.355_626_179_974_266,
-        2.856_970_013_872_806,
-    ];
-    const WEIGHTS: [f64; 5] = [
-        0.011_257_411_327_720_69,
-        0.222_075_922_005_612_6,
-        0.533_333_333_333_333_3,
-        0.222_075_922_005_612_6,
-        0.011_257_411_327_720_69,
-    ];
     let mean: f64 = NODES
         .iter()
         .zip(WEIGHTS)
@@ -406,20 +409,7 @@ mod tests {
         }
         // The five-node Gauss-Hermite rule integrates exp(sigma z) to exp(sigma^2 / 2)
         // within 1e-4 at sigma = 1.2, and its weights sum to 1.
-        let nodes = [
-            -2.856_970_013_872_806,
-            -1.355_626_179_974_266,
-            0.0,
-            1.355_626_179_974_266,
-            2.856_970_013_872_806,
-        ];
-        let weights = [
-            0.011_257_411_327_720_69,
-            0.222_075_922_005_612_6,
-            0.533_333_333_333_333_3,
-            0.222_075_922_005_612_6,
-            0.011_257_411_327_720_69,
-        ];
+        let (nodes, weights) = (NODES, WEIGHTS);
         assert!((weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         let sigma: f64 = 1.2;
         let m: f64 = nodes
