@@ -9,13 +9,14 @@
 
 use crate::support::{bundled, error_of, grindkin, json_of};
 use approx::assert_relative_eq;
-use grindkin::fit::{fit_dataset, FitData, FitOptions, ScreenWeights};
+use grindkin::fit::{fit_dataset, FitData, FitOptions, ScreenWeights, SelectionChoice};
 use grindkin::io::dataset::Dataset;
 use grindkin::pbm::{integrate, AustinBreakage, BatchGrinding, BreakageMatrix, IntegratorSettings};
 use grindkin::sizes::mono_size_feed;
 use grindkin::sizes::SizeClasses;
 use grindkin::synth::{rng, sample_records, SievingNoise, SyntheticDataset};
 use grindkin::ucm::calibrate::{calibrate, CalibrationSettings, RateTarget};
+use grindkin::ucm::capture::NipLimit;
 use grindkin::ucm::file::{ore_to_toml, read_ore};
 use grindkin::ucm::response::ProgenyGrid;
 use grindkin::ucm::spectrum::{BallClass, SyntheticSpectrum};
@@ -391,6 +392,42 @@ fn round_trip_dataset(dir: &Path, rates: &UcmRates, seed: u64) {
     .unwrap();
 }
 
+/// The round trip's rates as `grindkin fit` finds them from `data_dir` with `selection`
+/// (back-calculation), for the six feed classes.
+fn fitted_feed_rates(data_dir: &Path, selection: SelectionChoice) -> Vec<f64> {
+    let dataset = Dataset::load(data_dir).unwrap();
+    let data =
+        FitData::from_dataset(&dataset, &ScreenWeights::from_dataset(&dataset), None).unwrap();
+    let options = FitOptions {
+        selection,
+        ..FitOptions::default()
+    };
+    let fit = fit_dataset(&data, &options, None).unwrap();
+    assert!(fit.converged(), "{:?}", fit.status);
+    let model = fit.model.ore_model(&fit.values(), &data.reference);
+    let rates = model.selection.rates(&model.classes).unwrap();
+    rates[..6].to_vec()
+}
+
+/// Asserts that every `(name, true value)` of `known` lies in its calibrated 95 %
+/// interval and that the calibrated rates are within 10 % of the fitted ones.
+fn assert_recovered(cal: &grindkin::ucm::Calibration, known: &[(&str, f64)]) {
+    for &(name, value) in known {
+        let e = cal.estimates.iter().find(|e| e.name == name).unwrap();
+        let (lo, hi) = e.ci95.unwrap_or_else(|| panic!("{name} has no interval"));
+        eprintln!(
+            "{name}: true {value}, calibrated {:.4} [{lo:.4}, {hi:.4}]",
+            e.value
+        );
+        assert!(
+            lo <= value && value <= hi,
+            "{name}: {value} outside [{lo}, {hi}] (estimate {})",
+            e.value
+        );
+    }
+    assert!(cal.max_relative_error < 0.10, "{:?}", cal.relative_errors);
+}
+
 #[test]
 fn round_trip_recovers_the_known_response_within_its_intervals() {
     let ore = known_ore();
@@ -401,16 +438,10 @@ fn round_trip_recovers_the_known_response_within_its_intervals() {
     let data_dir = dir.path().join("data");
     round_trip_dataset(&data_dir, &truth, 11);
     // Fitted as `grindkin fit` does (back-calculation, D5 form chosen automatically).
-    let dataset = Dataset::load(&data_dir).unwrap();
-    let data =
-        FitData::from_dataset(&dataset, &ScreenWeights::from_dataset(&dataset), None).unwrap();
-    let fit = fit_dataset(&data, &FitOptions::default(), None).unwrap();
-    assert!(fit.converged(), "{:?}", fit.status);
-    let model = fit.model.ore_model(&fit.values(), &data.reference);
-    let fitted = model.selection.rates(&model.classes).unwrap();
+    let fitted = fitted_feed_rates(&data_dir, SelectionChoice::Auto);
     let target = RateTarget {
         classes: (0..6).collect(),
-        rates_per_min: fitted[..6].to_vec(),
+        rates_per_min: fitted.clone(),
     };
     // Calibrated from the research note's placeholders (theta_c = 0.3, E_inf = 100,
     // d0 = 8 mm), the rest of the response known.
@@ -437,29 +468,101 @@ fn round_trip_recovers_the_known_response_within_its_intervals() {
         "{:?}",
         cal.flags
     );
-    let known = [("theta_c", 0.5), ("e_inf", 300.0), ("d0", 3.0)];
-    for (name, value) in known {
-        let e = cal.estimates.iter().find(|e| e.name == name).unwrap();
-        let (lo, hi) = e.ci95.unwrap_or_else(|| panic!("{name} has no interval"));
-        eprintln!(
-            "{name}: true {value}, calibrated {:.4} [{lo:.4}, {hi:.4}]",
-            e.value
-        );
-        assert!(
-            lo <= value && value <= hi,
-            "{name}: {value} outside [{lo}, {hi}] (estimate {})",
-            e.value
-        );
-    }
-    assert!(cal.max_relative_error < 0.10, "{:?}", cal.relative_errors);
+    assert_recovered(&cal, &[("theta_c", 0.5), ("e_inf", 300.0), ("d0", 3.0)]);
     eprintln!(
         "fitted rates vs true: {:?}; calibrated vs fitted: {:?}",
-        fitted[..6]
+        fitted
             .iter()
             .zip(&truth.selection_per_min)
             .map(|(f, t)| f / t - 1.0)
             .collect::<Vec<_>>(),
         cal.relative_errors
+    );
+}
+
+/// The round trip with a nip limit (D22) in the known ore: its rates peak inside the
+/// feed classes (particles above `d_nip`, about 6 mm on the shell and 3 mm between two
+/// balls, escape the nip). Fitted with the free-form selection function (D23, which
+/// follows the peak without D5's shape) and calibrated from the placeholders and a nip
+/// limit started at twice its size and half its sharpness, the known response, nip size
+/// and sharpness are recovered within their intervals. The six classes determine the
+/// nip size well (measured: 0.257, interval 0.227-0.291, truth 0.25) but not theta_c,
+/// E_inf and d0 apart (they trade along one valley), and the calibration says so.
+#[test]
+fn round_trip_with_a_nip_limit_recovers_the_nip_size_and_the_response() {
+    let mut ore = known_ore();
+    ore.capture.nip_limit = Some(NipLimit {
+        size_ratio: 0.25,
+        exponent: 6.0,
+    });
+    let spectrum = synthetic(160.0, 3e-4);
+    let charge = Charge::new(4.43).unwrap();
+    let truth = UcmRates::compute(&ore, &spectrum, &charge).unwrap();
+    let s = &truth.selection_per_min;
+    let peak = (0..6).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap();
+    assert!(
+        0 < peak && peak < 5,
+        "the rates peak at class {peak}: {s:?}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let data_dir = dir.path().join("data");
+    round_trip_dataset(&data_dir, &truth, 12);
+    let fitted = fitted_feed_rates(&data_dir, SelectionChoice::Free);
+    let target = RateTarget {
+        classes: (0..6).collect(),
+        rates_per_min: fitted.clone(),
+    };
+    let mut start = ore.clone();
+    start.set("theta_c", 0.3);
+    start.set("e_inf", 100.0);
+    start.set("d0", 8.0);
+    start.set("nip_ratio", 0.5);
+    start.set("nip_exponent", 3.0);
+    let free: Vec<String> = ["theta_c", "e_inf", "d0", "nip_ratio", "nip_exponent"]
+        .map(String::from)
+        .to_vec();
+    let cal = calibrate(
+        &start,
+        &spectrum,
+        &charge,
+        &target,
+        &free,
+        &CalibrationSettings::default(),
+    )
+    .unwrap();
+    eprintln!(
+        "fitted rates vs true: {:?}; calibrated vs fitted: {:?}; flags {:?}",
+        fitted
+            .iter()
+            .zip(s)
+            .map(|(f, t)| f / t - 1.0)
+            .collect::<Vec<_>>(),
+        cal.relative_errors,
+        cal.flags
+    );
+    let nip = cal
+        .estimates
+        .iter()
+        .find(|e| e.name == "nip_ratio")
+        .unwrap();
+    let (lo, hi) = nip.ci95.unwrap();
+    assert!(hi / lo < 1.5, "nip_ratio interval [{lo}, {hi}]");
+    assert!(
+        cal.flags
+            .iter()
+            .any(|f| f.kind == grindkin::fit::FlagKind::NearSingular),
+        "{:?}",
+        cal.flags
+    );
+    assert_recovered(
+        &cal,
+        &[
+            ("theta_c", 0.5),
+            ("e_inf", 300.0),
+            ("d0", 3.0),
+            ("nip_ratio", 0.25),
+            ("nip_exponent", 6.0),
+        ],
     );
 }
 
