@@ -92,6 +92,14 @@ pub trait Effect: HiddenEffect + Send + Sync + std::fmt::Debug {
     /// The model extension, as a formula.
     fn extension(&self) -> &'static str;
 
+    /// The effect this candidate is a form of, as the diagnosis names it: two candidates
+    /// may be two formulations of one physical effect (docs/theory.md §6), and the
+    /// diagnosis then names the effect and reports the candidate as its form. Default:
+    /// the candidate's own identifier.
+    fn family(&self) -> &'static str {
+        HiddenEffect::identifier(self)
+    }
+
     /// Where it is tested.
     fn scope(&self) -> Scope {
         Scope::Ore
@@ -152,6 +160,12 @@ pub fn all_effects() -> Vec<&'static dyn Effect> {
 /// The effect with identifier `id`.
 pub fn effect_by_identifier(id: &str) -> Option<&'static dyn Effect> {
     all_effects().into_iter().find(|e| e.identifier() == id)
+}
+
+/// The effect the candidate `id` is a form of ([`Effect::family`]); `id` itself if it
+/// names no registered candidate (`none`).
+pub fn family_of(id: &'static str) -> &'static str {
+    effect_by_identifier(id).map_or(id, |e| e.family())
 }
 
 /// `fines_cushioning`: accumulating fines absorb impact energy and slow every rate,
@@ -514,6 +528,11 @@ impl Effect for PerParentBreakage {
     fn extension(&self) -> &'static str {
         "D6 with its own (phi_k, gamma_k, beta_k) for every feed class, the other parents \
          sharing (phi, gamma, beta)"
+    }
+    /// A breakage function that depends on the parent's size is non-normalisable breakage
+    /// (§6.3); this is its per-class form, D7's `Phi_j` trend the other.
+    fn family(&self) -> &'static str {
+        HiddenEffect::identifier(&NonNormalizableBreakage)
     }
     fn signature(&self, evidence: &Evidence<'_>) -> Signature {
         signature::bii_fan_out(evidence)

@@ -36,7 +36,7 @@ pub mod signature;
 
 pub use crate::pbm::false_time::Population;
 pub use disagreement::{Disagreement, NoiseEstimate, NoiseSource, Region, TestMap};
-pub use effect::{all_effects, effect_by_identifier, Effect, Kinetics, Scope};
+pub use effect::{all_effects, effect_by_identifier, family_of, Effect, Kinetics, Scope};
 pub use error::DiagnoseError;
 pub use model::EffectModel;
 pub use select::{Candidate, Comparison, Heldout, ModelFit, Settings, Stage};
@@ -125,7 +125,8 @@ pub struct CandidateRecord {
 /// An accepted effect.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FoundEffect {
-    /// Identifier (docs/theory.md §6).
+    /// Identifier of the candidate (docs/theory.md §6): the form of the effect
+    /// [`FoundEffect::family`] names.
     pub effect: &'static str,
     /// Where it was found: the ore's name, or `blends`.
     pub group: String,
@@ -214,14 +215,34 @@ pub const UNEXPLAINED_RMSE_RATIO: f64 = 1.5;
 pub const SUSPECT_NOISE: f64 = 0.04;
 
 impl Diagnosis {
-    /// The first effect found, or `none`.
+    /// The first effect found, named as the effect it is a form of
+    /// ([`effect::Effect::family`]), or `none`.
     pub fn effect(&self) -> &'static str {
-        self.effects.first().map_or("none", |e| e.effect)
+        self.effects.first().map_or("none", |e| e.family())
     }
 
-    /// Identifiers of all effects found, in order.
+    /// The effects found, in order, each named as the effect it is a form of.
+    pub fn named(&self) -> Vec<&'static str> {
+        self.effects.iter().map(|e| e.family()).collect()
+    }
+
+    /// Identifiers of the candidates found (the forms), in order.
     pub fn identifiers(&self) -> Vec<&'static str> {
         self.effects.iter().map(|e| e.effect).collect()
+    }
+}
+
+impl FoundEffect {
+    /// The effect this one is a form of ([`effect::Effect::family`]).
+    pub fn family(&self) -> &'static str {
+        effect::family_of(self.effect)
+    }
+}
+
+impl CandidateRecord {
+    /// The effect this candidate is a form of ([`effect::Effect::family`]).
+    pub fn family(&self) -> &'static str {
+        effect::family_of(self.effect)
     }
 }
 

@@ -45,7 +45,8 @@ fn parameter_json(p: &ParameterEstimate) -> Value {
 
 fn effect_json(e: &FoundEffect) -> Value {
     json!({
-        "effect": e.effect,
+        "effect": e.family(),
+        "form": e.effect,
         "group": e.group,
         "explanation": e.explanation,
         "extension": e.extension,
@@ -64,7 +65,8 @@ fn effect_json(e: &FoundEffect) -> Value {
 
 fn candidate_json(c: &CandidateRecord) -> Value {
     json!({
-        "effect": c.effect,
+        "effect": c.family(),
+        "form": c.effect,
         "group": c.group,
         "stage": c.stage,
         "on_top_of": c.on_top_of,
@@ -111,14 +113,15 @@ fn noise_test_json(d: &Disagreement) -> Value {
 
 /// The JSON form of a diagnosis (the shape `grindkin diagnose --json` prints).
 ///
-/// Keys: `dataset`, `effect` (first effect found or `none`), `effects` [{`effect`,
-/// `group`, `explanation`, `extension`, `parameters` [{`name`, `unit`, `value`, `stderr`,
+/// Keys: `dataset`, `effect` (first effect found or `none`), `effects` [{`effect` (the
+/// effect, as [`crate::diagnose::Effect::family`] names it), `form` (the candidate that
+/// found it, one formulation of the effect), `group`, `explanation`, `extension`, `parameters` [{`name`, `unit`, `value`, `stderr`,
 /// `ci95`}], `model_parameters`, `rmse_before_pct`, `rmse_after_pct`, `f_statistic`,
 /// `p_value`, `gain`, `signature`}], `baseline_rmse_pct`, `final_rmse_pct`, `per_test`
 /// [{`group`, `test`, `baseline_rmse_pct`, `final_rmse_pct`}], `noise` {`relative_sd_pct`,
 /// `source`, `n_pseudo_residuals`}, `baseline_vs_noise` and `final_vs_noise`
 /// {`variance_ratio`, `p_value`, `consistent_with_noise`, `passing_rmse_ratio`},
-/// `candidates` [{`effect`,
+/// `candidates` [{`effect`, `form`,
 /// `group`, `stage`, `rmse_pct`, `heldout_rmse_pct`, `score`, `accepted`, `f_statistic`,
 /// `p_value`, `gain`, `max_change_pct`, `signature`, `verdict`}], `disagreement` (the
 /// baseline's regions) and `disagreement_after` [{`test`, `sizes`, `times`, `z`,
@@ -282,12 +285,17 @@ pub fn to_text(d: &Diagnosis) -> String {
     } else if d.effects.is_empty() {
         let _ = writeln!(
             s,
-            "\neffect: none of the six. No candidate improves on the baseline significantly, \
+            "\neffect: none of the candidates. No candidate improves on the baseline significantly, \
              but its residuals exceed the noise: the data hold something else."
         );
     }
     for e in &d.effects {
-        let _ = writeln!(s, "\neffect found: {} ({})", e.effect, e.group);
+        let form = if e.family() == e.effect {
+            String::new()
+        } else {
+            format!(", in the form {}", e.effect)
+        };
+        let _ = writeln!(s, "\neffect found: {}{form} ({})", e.family(), e.group);
         let _ = writeln!(s, "  {}", e.explanation);
         let _ = writeln!(s, "  extension: {}", e.extension);
         let _ = writeln!(s, "  signature: {}", e.signature.text);

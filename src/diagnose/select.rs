@@ -39,7 +39,7 @@
 //! remaining effects on top of it, up to [`Settings::max_effects`].
 
 use crate::blend::fit::{BlendData, InteractionForm, InteractionModel};
-use crate::diagnose::effect::{Effect, Scope};
+use crate::diagnose::effect::{family_of, Effect, Scope};
 use crate::diagnose::error::DiagnoseError;
 use crate::diagnose::model::EffectModel;
 use crate::fit::crossval::leave_one_time_out;
@@ -465,7 +465,13 @@ pub fn extend_ore<'a>(
     else {
         return Ok(None);
     };
-    if !effect.applies_to(&model.base, &model.identifiers()) {
+    let in_model = model.identifiers();
+    // One form of an effect at a time: another form of it already in the model rules
+    // this one out.
+    let other_form = in_model
+        .iter()
+        .any(|&id| id != effect.identifier() && family_of(id) == effect.family());
+    if other_form || !effect.applies_to(&model.base, &in_model) {
         return Ok(None);
     }
     let extended = model.with(effect, data);

@@ -601,8 +601,10 @@ mod bundled {
         assert_eq!(peak, 3, "{rates:?}");
         assert!((2.7..3.1).contains(&value), "{value}");
         // Then the thesis's per-class breakage table: a D6 per feed class takes the
-        // gap to the noise (0.246 %, the true model's level 0.258 %).
+        // gap to the noise (0.246 %, the true model's level 0.258 %). It is
+        // non-normalisable breakage in its per-class form.
         assert_eq!(d.identifiers(), ["selection_shape", "per_parent_breakage"]);
+        assert_eq!(d.named(), ["selection_shape", "non_normalizable_breakage"]);
         assert!(d.final_rmse_pct < 0.3, "{}", d.final_rmse_pct);
         assert!(!d.misfit_left, "variance ratio {}", d.after.variance_ratio);
         assert!(d.after.consistent_with_noise);
@@ -739,7 +741,7 @@ mod bad_input {
 /// from the ignored 20-seed run (`cargo test --release -- --ignored heldout`).
 mod heldout {
     use super::*;
-    use grindkin::diagnose::{diagnose, DiagnoseOptions};
+    use grindkin::diagnose::{diagnose, family_of, DiagnoseOptions};
     use grindkin::io::dataset::Dataset;
     use grindkin::synth::forms::{all_forms, Form};
     use grindkin::synth::hidden::{hidden_effect_dataset_with_noise, noise_rmse_pct, HiddenEffect};
@@ -812,9 +814,11 @@ mod heldout {
             .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", source.label()));
         Case {
             label: source.label(),
-            truth: source.truth(),
+            // Scored by effect: a form of the hidden effect other than the generator's
+            // is the right answer (the form is reported beside it).
+            truth: family_of(source.truth()),
             seed,
-            found: d.identifiers(),
+            found: d.named(),
             ratio: d.final_rmse_pct / noise,
             baseline_rmse_pct: d.baseline_rmse_pct,
             final_rmse_pct: d.final_rmse_pct,
@@ -842,8 +846,8 @@ mod heldout {
             .map(|&(s, k)| run(tmp.path(), s, k))
             .collect();
         let mut table = format!(
-            "{:<44} {:>6} {:>7} {:>7}  {:>9}  named first (count)\n",
-            "hidden (form)", "right", "exact", "misfit", "ratio med"
+            "{:<44} {:>6} {:>7} {:>7} {:>7}  {:>9}  named first (count)\n",
+            "hidden (form)", "right", "exact", "misfit", "<=1.5x", "ratio med"
         );
         let mut labels: Vec<String> = Vec::new();
         for c in &cases {
@@ -867,6 +871,7 @@ mod heldout {
                 })
                 .count();
             let misfit = of.iter().filter(|c| c.misfit_left).count();
+            let at_noise = of.iter().filter(|c| c.ratio <= 1.5).count();
             let mut ratios: Vec<f64> = of.iter().map(|c| c.ratio).collect();
             ratios.sort_by(f64::total_cmp);
             let mut named: BTreeMap<String, usize> = BTreeMap::new();
@@ -879,7 +884,9 @@ mod heldout {
                 .collect();
             let _ = writeln!(
                 table,
-                "{label:<44} {right:>3}/{:<2} {exact:>4}/{:<2} {misfit:>4}/{:<2}  {:>9.2}  {}",
+                "{label:<44} {right:>3}/{:<2} {exact:>4}/{:<2} {misfit:>4}/{:<2} {at_noise:>4}/{:<2}  \
+                 {:>9.2}  {}",
+                of.len(),
                 of.len(),
                 of.len(),
                 of.len(),
