@@ -25,31 +25,82 @@ use grindkin::demcal::AngleSource;
 use grindkin::io::measured::parse_measured;
 use std::path::Path;
 
+/// A test mill: 10 mm steel balls in a 0.15 m drum, moduli scaled by 1e-3, the thesis's
+/// coefficients, one warm-up revolution.
+#[derive(Clone, Copy, Debug)]
+struct Mill {
+    /// Drum length [m].
+    length_m: f64,
+    /// Number of balls.
+    balls: usize,
+    /// Measured revolutions of every run.
+    revolutions: f64,
+}
+
+/// The tiny mill: 150 balls in a 0.05 m slice, two measured revolutions (about a second a
+/// run). Its shoulder scatters by about 4.5 deg from seed to seed.
+const TINY: Mill = Mill {
+    length_m: 0.05,
+    balls: 150,
+    revolutions: 2.0,
+};
+
+/// The confusion matrix's mill: 600 balls in a drum 10 ball diameters long, four measured
+/// revolutions, so the shoulder scatters less than the shoulder-borne effects move it and
+/// the end-wall layer differs from the bulk.
+const LONG: Mill = Mill {
+    length_m: 0.10,
+    balls: 600,
+    revolutions: 4.0,
+};
+
 /// Mass of the 150 balls of the tiny mill [kg] (10 mm steel).
 const CHARGE_KG: f64 = 0.6126;
 
-/// The tiny mill with the thesis's coefficients, `contact` replacing some of them
-/// (`key = value` lines).
-fn tiny_case(contact: &[(&str, f64)], drum_diameter_m: f64) -> String {
-    let mut text = case_toml(
-        &format!("diameter_m = {drum_diameter_m}\nlength_m = 0.05"),
-        "diameter_m = 0.01\ncount = 150",
-        "speed_fraction_critical = 0.75\nsettle_s = 0.15\nwarmup_revolutions = 1\nrevolutions = 2\n\
-         shear_modulus_scale = 1e-3\nseed = 1",
-    );
-    for (key, value) in contact {
-        let start = text.find(&format!("{key} = ")).expect("a contact key");
-        let end = start + text[start..].find('\n').unwrap();
-        text.replace_range(start..end, &format!("{key} = {value}"));
+impl Mill {
+    /// Mass of the charge [kg].
+    fn charge_kg(self) -> f64 {
+        CHARGE_KG * self.balls as f64 / 150.0
     }
-    text
+
+    /// The case with the thesis's coefficients, `contact` replacing some of them
+    /// (`key = value` lines).
+    fn case(self, contact: &[(&str, f64)], drum_diameter_m: f64) -> String {
+        let mut text = case_toml(
+            &format!(
+                "diameter_m = {drum_diameter_m}\nlength_m = {}",
+                self.length_m
+            ),
+            &format!("diameter_m = 0.01\ncount = {}", self.balls),
+            &format!(
+                "speed_fraction_critical = 0.75\nsettle_s = 0.15\nwarmup_revolutions = 1\n\
+                 revolutions = {}\nshear_modulus_scale = 1e-3\nseed = 1",
+                self.revolutions
+            ),
+        );
+        for (key, value) in contact {
+            let start = text.find(&format!("{key} = ")).expect("a contact key");
+            let end = start + text[start..].find('\n').unwrap();
+            text.replace_range(start..end, &format!("{key} = {value}"));
+        }
+        text
+    }
+
+    fn protocol(self) -> RunProtocol {
+        RunProtocol {
+            warmup_revolutions: 1.0,
+            revolutions: self.revolutions,
+        }
+    }
+}
+
+/// The tiny mill with the thesis's coefficients, `contact` replacing some of them.
+fn tiny_case(contact: &[(&str, f64)], drum_diameter_m: f64) -> String {
+    TINY.case(contact, drum_diameter_m)
 }
 
 fn protocol() -> RunProtocol {
-    RunProtocol {
-        warmup_revolutions: 1.0,
-        revolutions: 2.0,
-    }
+    TINY.protocol()
 }
 
 /// A measured condition of the tiny mill: id, ball mass [kg], speed [rpm].
@@ -57,7 +108,12 @@ type Condition = (&'static str, f64, f64);
 
 /// The DEM's power [W], bulk and end-wall shoulder [deg] at each condition of `case_text`
 /// with seed `seed` (a realisation other than the commands' own seeds).
-fn dem_values(case_text: &str, conditions: &[Condition], seed: u64) -> Vec<(f64, f64, f64)> {
+fn dem_values(
+    case_text: &str,
+    protocol: RunProtocol,
+    conditions: &[Condition],
+    seed: u64,
+) -> Vec<(f64, f64, f64)> {
     let csv = table(conditions, &vec![(1.0, None); conditions.len()]);
     let table = parse_measured(Path::new("made.csv"), &csv).unwrap();
     let case = CaseTemplate::parse(case_text).unwrap().with_seed(seed);
@@ -65,7 +121,7 @@ fn dem_values(case_text: &str, conditions: &[Condition], seed: u64) -> Vec<(f64,
         let setup = ValidationSetup {
             case: case.clone(),
             table: table.clone(),
-            protocol: Some(protocol()),
+            protocol: Some(protocol),
             replicates: 1,
             angles,
             losses: Vec::new(),
@@ -108,7 +164,7 @@ fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
 fn calibration_of_two_coefficients_recovers_the_hidden_ones_and_a_rerun_runs_nothing() {
     let hidden = [("rolling_ball_wall", 0.04), ("friction_ball_ball", 0.3)];
     let condition = [("c1", CHARGE_KG, 85.0)];
-    let made = dem_values(&tiny_case(&hidden, 0.15), &condition, 101);
+    let made = dem_values(&tiny_case(&hidden, 0.15), protocol(), &condition, 101);
     let dir = tempfile::tempdir().unwrap();
     let measured = write(
         dir.path(),
@@ -186,7 +242,7 @@ fn validation_reports_every_row_and_the_rms_they_imply() {
     let conditions = [("slow", CHARGE_KG, 75.0), ("fast", CHARGE_KG, 95.0)];
     let dir = tempfile::tempdir().unwrap();
     // measured: 10 % above and 5 % below what the case gives, shoulders 4 deg off
-    let made = dem_values(&tiny_case(&[], 0.15), &conditions, 1);
+    let made = dem_values(&tiny_case(&[], 0.15), protocol(), &conditions, 1);
     let values = [
         (made[0].0 * 1.1, Some(made[0].1 + 4.0)),
         (made[1].0 * 0.95, Some(made[1].1 - 4.0)),
@@ -239,12 +295,16 @@ fn validation_reports_every_row_and_the_rms_they_imply() {
     );
 }
 
-/// The conditions of the diagnosis tables: two speeds, two fillings.
-const DIAGNOSIS_CONDITIONS: [Condition; 3] = [
-    ("j-75", CHARGE_KG, 75.0),
-    ("j-95", CHARGE_KG, 95.0),
-    ("half-85", 0.5 * CHARGE_KG, 85.0),
-];
+/// The conditions of the diagnosis tables in `mill`: id, ball mass [kg], speed [rpm] (two
+/// speeds, two fillings).
+fn diagnosis_conditions(mill: Mill) -> [Condition; 3] {
+    let charge = mill.charge_kg();
+    [
+        ("j-75", charge, 75.0),
+        ("j-95", charge, 95.0),
+        ("half-85", 0.5 * charge, 85.0),
+    ]
+}
 
 /// A hidden effect and its size.
 #[derive(Clone, Copy, Debug)]
@@ -275,8 +335,10 @@ impl Hidden {
     }
 }
 
-/// A measured table of [`DIAGNOSIS_CONDITIONS`] with `hidden` in it, made with seed 77.
-fn hidden_table(hidden: Hidden) -> String {
+/// A measured table of [`diagnosis_conditions`] of `mill` with `hidden` in it, made with
+/// seed 77.
+fn hidden_table(mill: Mill, hidden: Hidden) -> String {
+    let conditions = diagnosis_conditions(mill);
     let rolling = match hidden {
         Hidden::RollingBallWall(r) => vec![("rolling_ball_wall", r)],
         _ => vec![],
@@ -289,11 +351,11 @@ fn hidden_table(hidden: Hidden) -> String {
         Hidden::SpeedBasis(s) => s,
         _ => 1.0,
     };
-    let run_at: Vec<Condition> = DIAGNOSIS_CONDITIONS
+    let run_at: Vec<Condition> = conditions
         .iter()
         .map(|&(id, m, rpm)| (id, m, rpm * speed))
         .collect();
-    let made = dem_values(&tiny_case(&rolling, diameter), &run_at, 77);
+    let made = dem_values(&mill.case(&rolling, diameter), mill.protocol(), &run_at, 77);
     let values: Vec<(f64, Option<f64>)> = made
         .iter()
         .zip(&run_at)
@@ -303,17 +365,17 @@ fn hidden_table(hidden: Hidden) -> String {
             _ => (power, Some(bulk)),
         })
         .collect();
-    table(&DIAGNOSIS_CONDITIONS, &values)
+    table(&conditions, &values)
 }
 
-/// The diagnosis of `hidden`'s table with `candidates`: the effect named and the
-/// parameters of the first effect found.
-fn diagnosis_of(hidden: Hidden, candidates: Vec<Candidate>) -> (String, String) {
-    let csv = hidden_table(hidden);
+/// The diagnosis of `hidden`'s table in `mill` with `candidates`: the effect named and
+/// the parameters of the first effect found.
+fn diagnosis_of(mill: Mill, hidden: Hidden, candidates: Vec<Candidate>) -> (String, String) {
+    let csv = hidden_table(mill, hidden);
     let setup = DiagnosisSetup {
-        case: CaseTemplate::parse(&tiny_case(&[], 0.15)).unwrap(),
+        case: CaseTemplate::parse(&mill.case(&[], 0.15)).unwrap(),
         table: parse_measured(Path::new("hidden.csv"), &csv).unwrap(),
-        protocol: protocol(),
+        protocol: mill.protocol(),
         replicates: 0,
         candidates,
         executor: Executor::default(),
@@ -334,18 +396,16 @@ fn diagnosis_names_none_for_the_case_itself_and_a_hidden_no_load_torque() {
         Candidate::SpeedDependentLoss,
         Candidate::CameraShoulder,
     ];
-    let (effect, _) = diagnosis_of(Hidden::None, cheap.clone());
+    let (effect, _) = diagnosis_of(TINY, Hidden::None, cheap.clone());
     assert_eq!(effect, "none");
-    let (effect, found) = diagnosis_of(Hidden::NoLoadTorque(0.05), cheap);
+    let (effect, found) = diagnosis_of(TINY, Hidden::NoLoadTorque(0.05), cheap);
     eprintln!("{found}");
     assert_eq!(effect, "drive_train_loss", "{found}");
 }
 
-/// Every hidden effect at two sizes and none, with every candidate: prints the
-/// confusion matrix (docs/dem.md). Minutes on two cores.
-#[test]
-#[ignore]
-fn confusion() {
+/// Every hidden effect at two sizes and none, with every candidate, in `mill`: prints
+/// the confusion matrix (docs/dem.md) and fails below the issue's 90 % right.
+fn confusion_in(mill: Mill) {
     let cases = [
         Hidden::None,
         Hidden::NoLoadTorque(0.03),
@@ -360,7 +420,7 @@ fn confusion() {
     let mut right = 0;
     for hidden in cases {
         let t0 = std::time::Instant::now();
-        let (effect, found) = diagnosis_of(hidden, Candidate::all());
+        let (effect, found) = diagnosis_of(mill, hidden, Candidate::all());
         let ok = effect == hidden.expected();
         right += ok as usize;
         eprintln!(
@@ -371,4 +431,23 @@ fn confusion() {
         );
     }
     eprintln!("right {right} of {}", cases.len());
+    assert!(
+        10 * right >= 9 * cases.len(),
+        "{right} of {} right in {mill:?}",
+        cases.len()
+    );
+}
+
+/// The confusion matrix in the tiny mill (18 minutes measured on two shared cores).
+#[test]
+#[ignore]
+fn confusion() {
+    confusion_in(TINY);
+}
+
+/// The confusion matrix in the 600-ball mill (27 minutes measured on two cores).
+#[test]
+#[ignore]
+fn confusion_long_mill() {
+    confusion_in(LONG);
 }
