@@ -41,13 +41,13 @@ pub enum SolveError {
          use the exact linear solver or the implicit integrator (Integrator::Implicit)"
     )]
     Stiff {
-        /// Grinding time where stiffness was detected [min].
+        /// Grinding time where stiffness was detected \[min\].
         time_min: f64,
     },
     /// The integrator needed more steps than allowed.
     #[error("the integrator stopped at t = {time_min:.4} min after {steps} steps: {reason}")]
     Integration {
-        /// Grinding time where it stopped [min].
+        /// Grinding time where it stopped \[min\].
         time_min: f64,
         /// Steps taken.
         steps: u32,

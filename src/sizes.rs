@@ -24,23 +24,23 @@ use std::fmt;
 /// the pan as the last class.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SizeClasses {
-    /// Sieve apertures [mm], strictly decreasing, all positive. Class `k` is retained on
+    /// Sieve apertures \[mm\], strictly decreasing, all positive. Class `k` is retained on
     /// `sieves_mm[k]`; the pan is class `sieves_mm.len()`.
     sieves_mm: Vec<f64>,
-    /// Upper size of the top class [mm] (`s_0`), greater than `sieves_mm[0]`.
+    /// Upper size of the top class \[mm\] (`s_0`), greater than `sieves_mm[0]`.
     top_mm: f64,
 }
 
 impl SizeClasses {
-    /// Size classes from a strictly decreasing sieve list [mm]; the top class's upper size
+    /// Size classes from a strictly decreasing sieve list \[mm\]; the top class's upper size
     /// is taken as `s_1 * sqrt(2)` (docs/theory.md §3).
     pub fn new(sieves_mm: Vec<f64>) -> Result<Self, ModelError> {
         let top = sieves_mm.first().copied().unwrap_or(f64::NAN) * std::f64::consts::SQRT_2;
         Self::with_top(sieves_mm, top)
     }
 
-    /// Size classes from a strictly decreasing sieve list [mm] with an explicit upper size
-    /// [mm] of the top class (for example the top of a feed that passed a coarser sieve).
+    /// Size classes from a strictly decreasing sieve list \[mm\] with an explicit upper size
+    /// \[mm\] of the top class (for example the top of a feed that passed a coarser sieve).
     pub fn with_top(sieves_mm: Vec<f64>, top_mm: f64) -> Result<Self, ModelError> {
         if sieves_mm.is_empty() {
             return Err(ModelError::Sizes("the sieve list is empty".into()));
@@ -69,7 +69,7 @@ impl SizeClasses {
         Ok(Self { sieves_mm, top_mm })
     }
 
-    /// Sieve apertures [mm], coarsest first (the pan is implied, not listed).
+    /// Sieve apertures \[mm\], coarsest first (the pan is implied, not listed).
     pub fn sieves_mm(&self) -> &[f64] {
         &self.sieves_mm
     }
@@ -89,12 +89,12 @@ impl SizeClasses {
         self.sieves_mm.len()
     }
 
-    /// Upper size of the top class [mm].
+    /// Upper size of the top class \[mm\].
     pub fn top_mm(&self) -> f64 {
         self.top_mm
     }
 
-    /// Upper size [mm] of class `k`: the sieve above it (`s_{k-1}`), or the top size.
+    /// Upper size \[mm\] of class `k`: the sieve above it (`s_{k-1}`), or the top size.
     pub fn upper_size_mm(&self, k: usize) -> f64 {
         if k == 0 {
             self.top_mm
@@ -103,12 +103,12 @@ impl SizeClasses {
         }
     }
 
-    /// Lower size [mm] of class `k`: the sieve it is retained on; 0 for the pan.
+    /// Lower size \[mm\] of class `k`: the sieve it is retained on; 0 for the pan.
     pub fn lower_size_mm(&self, k: usize) -> f64 {
         self.sieves_mm.get(k).copied().unwrap_or(0.0)
     }
 
-    /// Geometric mean size [mm] of class `k` (Moly-Cop's characteristic size). For the pan,
+    /// Geometric mean size \[mm\] of class `k` (Moly-Cop's characteristic size). For the pan,
     /// whose lower size is zero, the finest sieve divided by the square root of the last
     /// sieve ratio is used (the geometric mean of an imagined next class).
     pub fn geometric_mean_mm(&self, k: usize) -> f64 {
@@ -191,7 +191,7 @@ impl SizeClasses {
         passing
     }
 
-    /// The cumulative-passing curve as (size [mm], passing [%]) points from the top size
+    /// The cumulative-passing curve as (size \[mm\], passing [%]) points from the top size
     /// (100 %) down the sieves: what PSD plots draw.
     pub fn passing_curve_pct(&self, fractions: &[f64]) -> Vec<(f64, f64)> {
         let mut pts = vec![(self.top_mm, 100.0)];
@@ -242,7 +242,7 @@ impl SizeClasses {
         Ok(fractions)
     }
 
-    /// Size [mm] that a fraction `passing` (e.g. 0.8 for P80) of the mass passes,
+    /// Size \[mm\] that a fraction `passing` (e.g. 0.8 for P80) of the mass passes,
     /// interpolated linearly in `ln(size)` between the sieves that bracket it (the top size
     /// counts as 100 % passing). `None` when the fraction lies below what the finest sieve
     /// passes (the answer is inside the pan, where nothing can be interpolated) or when
@@ -294,7 +294,7 @@ impl fmt::Display for SizeClasses {
     }
 }
 
-/// A sieve size [mm] printed the way sieve series are written: 2 decimals above 0.1 mm,
+/// A sieve size \[mm\] printed the way sieve series are written: 2 decimals above 0.1 mm,
 /// 3 below, trailing zeros kept to two places (`1.70`, `0.425`, `0.075`).
 pub fn fmt_size(size_mm: f64) -> String {
     if size_mm >= 0.1 {
@@ -311,7 +311,7 @@ pub fn fmt_size(size_mm: f64) -> String {
     }
 }
 
-/// The standard sqrt(2) series of test-sieve apertures [mm] from `coarsest_mm` down to
+/// The standard sqrt(2) series of test-sieve apertures \[mm\] from `coarsest_mm` down to
 /// (and including) the first aperture not below `finest_mm`, using the ISO 565 / ASTM E11
 /// nominal values where a series value lies within 2 % of one.
 pub fn sqrt2_series(coarsest_mm: f64, finest_mm: f64) -> Vec<f64> {

@@ -1042,21 +1042,21 @@ fn describe_blend(
 pub struct WhatIf {
     /// Composition (ore, share).
     pub composition: Vec<(String, f64)>,
-    /// Sieves [mm].
+    /// Sieves \[mm\].
     pub sieves_mm: Vec<f64>,
-    /// Times [min].
+    /// Times \[min\].
     pub times_min: Vec<f64>,
     /// Class fractions per time with the chosen interaction (pan last).
     pub fractions: Vec<Vec<f64>>,
     /// The same with the additive model.
     pub fractions_additive: Vec<Vec<f64>>,
-    /// P80 per time [mm] with the chosen interaction.
+    /// P80 per time \[mm\] with the chosen interaction.
     pub p80_mm: Vec<Option<f64>>,
-    /// Target P80 [mm].
+    /// Target P80 \[mm\].
     pub target_p80_mm: Option<f64>,
-    /// Grinding time to reach the target with the chosen interaction [min].
+    /// Grinding time to reach the target with the chosen interaction \[min\].
     pub time_to_target_min: Option<f64>,
-    /// The same with the additive model [min].
+    /// The same with the additive model \[min\].
     pub time_to_target_additive_min: Option<f64>,
     /// For a binary blend: time to target against the share of the first ore.
     pub ratio_curve: Vec<RatioPoint>,
@@ -1067,9 +1067,9 @@ pub struct WhatIf {
 pub struct RatioPoint {
     /// Share of the first ore of the composition [-].
     pub share: f64,
-    /// Time to the target with the chosen interaction [min].
+    /// Time to the target with the chosen interaction \[min\].
     pub time_interaction_min: Option<f64>,
-    /// Time to the target if additive [min].
+    /// Time to the target if additive \[min\].
     pub time_additive_min: Option<f64>,
 }
 

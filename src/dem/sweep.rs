@@ -28,7 +28,7 @@
 //! its axis values, `hexagon_lifters-6_J-0.28_speed-0.55`), written as a unit through
 //! [`crate::io::output::OutputFolder`], with its generated `case.toml`. `<out>/cases.csv`
 //! lists the expanded cases (index, folder, axis values): the SLURM array index of
-//! [`slurm`] and [`collect`] read it. A case whose folder is complete (manifest verified,
+//! [`slurm`] and [`summary::collect`] read it. A case whose folder is complete (manifest verified,
 //! [`crate::io::output::verify_complete`]) and holds the same `case.toml` is finished and
 //! never run again; any other case runs (a killed case's leftovers are cleaned by its
 //! output folder). The summary of a sweep ([`summary`]) is built from the case folders

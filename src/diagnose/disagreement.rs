@@ -69,9 +69,9 @@ pub struct TestMap {
     pub group: String,
     /// Test id.
     pub test: String,
-    /// Grinding times [min] (columns).
+    /// Grinding times \[min\] (columns).
     pub times_min: Vec<f64>,
-    /// Sieves [mm] (rows).
+    /// Sieves \[mm\] (rows).
     pub sieves_mm: Vec<f64>,
     /// Measured minus predicted cumulative passing [% passing], `[sieve][time]`; NaN
     /// where not fitted (above the feed, weight 0).
@@ -93,9 +93,9 @@ pub struct Region {
     pub sizes: &'static str,
     /// `short`, `medium` or `long` times.
     pub times: &'static str,
-    /// Sieve range [mm] (finest, coarsest).
+    /// Sieve range \[mm\] (finest, coarsest).
     pub sieve_range_mm: (f64, f64),
-    /// Time range [min].
+    /// Time range \[min\].
     pub time_range_min: (f64, f64),
     /// The region's statistic (see the module docs) [-].
     pub z: f64,

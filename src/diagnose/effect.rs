@@ -547,7 +547,7 @@ impl Effect for PerParentBreakage {
 
 /// `chipping`: surface breakage (abrasion, chipping) makes fines while the parent stays
 /// in its class: every class loses mass at `k_c` into the classes below a chip size
-/// `x_c`, distributed as `(x / x_c)^1` ([`crate::pbm::effects::Chipping`]).
+/// `x_c`, distributed as `(x / x_c)^1` ([`crate::pbm::effects::ChippingGrinding`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Chipping;
 

@@ -3,7 +3,7 @@
 //! A diagnosis proceeds in **stages**. A [`Stage`] is what the next effect would be added
 //! to: one ore's pure tests with its current model ([`Stage::Ore`]), or the blend tests
 //! with every ore's model held fixed ([`Stage::Blend`]). Each applicable effect is refitted
-//! on the stage ([`Effect::refit`]), giving a [`Candidate`]: the extended model fitted to
+//! on the stage ([`refit`]), giving a [`Candidate`]: the extended model fitted to
 //! all data by the same multi-start Levenberg-Marquardt, D8 objective and Jacobian
 //! uncertainty as `grindkin fit`, seeded from the current model's optimum (its parameters
 //! keep their fitted values; the new ones start from their default and

@@ -19,7 +19,7 @@ use crate::sizes::{first_feed_class, fmt_size, SizeClasses};
 use std::collections::BTreeMap;
 use thiserror::Error;
 
-/// Minimum change of cumulative passing [fraction] at some sieve between the feed and the
+/// Minimum change of cumulative passing \[fraction\] at some sieve between the feed and the
 /// last ground product below which a test counts as showing no breakage (1 % passing:
 /// about the repeatability of a sieve analysis).
 pub const NO_BREAKAGE_PASSING_CHANGE: f64 = 0.01;
@@ -192,7 +192,7 @@ pub struct FitTest {
     pub feed: Vec<f64>,
     /// Class of the mono-sized feed, if the test declares one.
     pub feed_class: Option<usize>,
-    /// Grinding times of the ground products [min], increasing, all > 0.
+    /// Grinding times of the ground products \[min\], increasing, all > 0.
     pub times_min: Vec<f64>,
     /// Measured class fractions of each ground product (pan last).
     pub observed: Vec<Vec<f64>>,
@@ -514,7 +514,7 @@ impl FitData {
         self.tests.iter().map(FitTest::n_times).sum()
     }
 
-    /// The distinct grinding times of all tests [min], increasing.
+    /// The distinct grinding times of all tests \[min\], increasing.
     pub fn distinct_times_min(&self) -> Vec<f64> {
         let mut times: Vec<f64> = self
             .tests

@@ -24,7 +24,7 @@
 //!   starts (deterministic), each run to its iteration budget or until the simplex's
 //!   costs agree.
 //!
-//! Progress: an `argmin` observer ([`argmin::core::Observe`]) reads the solver state
+//! Progress: an `argmin` observer (`argmin::core::observers::Observe`) reads the solver state
 //! after every iteration and passes the count on to the caller's [`Observer`] (a progress
 //! bar in the binary), as [`FitProgress`] with [`FitStage::GlobalSearch`]. The library
 //! never prints.

@@ -190,7 +190,7 @@ impl serde::Serialize for SelectionForm {
 /// D1 with Austin's D5 selection (or a free-form one, D23) and D6 breakage functions.
 ///
 /// Parameters, in order: `a` [1/min], `alpha` [-], then for [`SelectionForm::Full`] `mu`
-/// [mm] and `lambda` [-] (for [`SelectionForm::Free`] instead of all four: `S1`..`Sn`
+/// \[mm\] and `lambda` [-] (for [`SelectionForm::Free`] instead of all four: `S1`..`Sn`
 /// [1/min], the rates of the reference classes coarsest first, bounded to 1e-9..1e3), then
 /// `phi` [-], `gamma` [-], `beta` [-], `delta` [-] (`delta` fixed at 0 unless
 /// `fit_delta`). Bounds, enforced by the transforms: `a > 0` (log);
@@ -651,7 +651,7 @@ impl AustinModel {
         BatchGrinding::new(set.rates.clone(), matrix)
     }
 
-    /// The size [mm] representing class `k` in D5 under this model's convention.
+    /// The size \[mm\] representing class `k` in D5 under this model's convention.
     pub fn class_size_mm(&self, classes: &SizeClasses, k: usize) -> f64 {
         self.convention.size_mm(classes, k)
     }

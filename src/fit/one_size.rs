@@ -103,7 +103,7 @@ pub struct FirstOrder {
     pub feed_class: usize,
     /// Label of the feed class (e.g. `-2.36+1.70`).
     pub class_label: String,
-    /// Representative size of the class in D5 [mm] (per the size convention).
+    /// Representative size of the class in D5 \[mm\] (per the size convention).
     pub size_mm: f64,
     /// Selection rate `S_j` [1/min].
     pub rate_per_min: f64,
@@ -111,7 +111,7 @@ pub struct FirstOrder {
     pub rate_stderr: Option<f64>,
     /// Intercept of the line, `ln w_j(0)` fitted [-].
     pub intercept: f64,
-    /// `(t [min], ln(w_j(t) / w_j(0)))` of the feed and every ground product (w > 0).
+    /// `(t \[min\], ln(w_j(t) / w_j(0)))` of the feed and every ground product (w > 0).
     pub points: Vec<(f64, f64)>,
     /// Which of `points` entered the fit.
     pub used: Vec<bool>,
@@ -127,7 +127,7 @@ pub struct BiiPoint {
     /// Size ratio `s_{i-1} / s_j` of D6 (top of the daughter class over the parent's
     /// lower sieve) [-].
     pub size_ratio: f64,
-    /// Daughter size `s_{i-1}` [mm].
+    /// Daughter size `s_{i-1}` \[mm\].
     pub size_mm: f64,
     /// The estimate `B_ij` [-].
     pub b: f64,
@@ -142,9 +142,9 @@ pub struct BiiEstimate {
     pub test: String,
     /// Parent (feed) class `j`.
     pub feed_class: usize,
-    /// Parent's lower sieve `s_j` [mm].
+    /// Parent's lower sieve `s_j` \[mm\].
     pub parent_sieve_mm: f64,
-    /// Times used [min].
+    /// Times used \[min\].
     pub times_used: Vec<f64>,
     /// `B_ij` for every daughter class below the parent's next one (`B_{j+1,j} = 1` by
     /// definition is left out).
@@ -467,7 +467,7 @@ pub fn analyse(
 /// Regression of D5 on first-order rates: residuals `ln S_obs - ln S_D5(x)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SelectionRegression {
-    /// Representative sizes [mm].
+    /// Representative sizes \[mm\].
     pub sizes_mm: Vec<f64>,
     /// Rates [1/min].
     pub rates_per_min: Vec<f64>,
@@ -551,7 +551,7 @@ impl LeastSquares for SelectionRegression {
 pub struct BreakageObservation {
     /// `s_{i-1} / s_j` [-].
     pub size_ratio: f64,
-    /// Parent's lower sieve `s_j` [mm] (for `Phi_j` when `delta != 0`).
+    /// Parent's lower sieve `s_j` \[mm\] (for `Phi_j` when `delta != 0`).
     pub parent_sieve_mm: f64,
     /// Estimated `B_ij` [-] (> 0).
     pub b: f64,
@@ -562,7 +562,7 @@ pub struct BreakageObservation {
 pub struct BreakageRegression {
     /// Observations (positive estimates only).
     pub points: Vec<BreakageObservation>,
-    /// The coarsest sieve `s_1` that `Phi_j` is referred to [mm].
+    /// The coarsest sieve `s_1` that `Phi_j` is referred to \[mm\].
     pub reference_sieve_mm: f64,
 }
 

@@ -140,10 +140,10 @@ pub enum CovarianceKind {
 }
 
 /// Uncertainty of the local fit `fit` of `problem` (see the module docs), in named steps:
-/// the Jacobian at the optimum; the estimator and its degrees of freedom ([`Design`]);
-/// the column scaling, which finds parameters without effect ([`Columns`]); the SVD of
-/// the scaled Jacobian ([`Spectrum`]); the covariance with the share of given parameters
-/// and its natural units ([`estimate`]); and the flags.
+/// the Jacobian at the optimum; the estimator and its degrees of freedom (`Design`);
+/// the column scaling, which finds parameters without effect (`Columns`); the SVD of
+/// the scaled Jacobian (`Spectrum`); the covariance with the share of given parameters
+/// and its natural units (`estimate`); and the flags.
 pub fn analyse<P: LeastSquares>(
     problem: &P,
     layout: &ParameterLayout,

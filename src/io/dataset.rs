@@ -74,9 +74,9 @@ pub enum DataSource {
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MillConditions {
-    /// Internal diameter [m].
+    /// Internal diameter \[m\].
     pub diameter_m: Option<f64>,
-    /// Internal length [m].
+    /// Internal length \[m\].
     pub length_m: Option<f64>,
     /// Mill speed as a fraction of critical (D9) [-].
     pub speed_fraction_critical: Option<f64>,
@@ -86,7 +86,7 @@ pub struct MillConditions {
     pub powder_filling: Option<f64>,
     /// Interstitial filling U (D10) [-].
     pub interstitial_filling: Option<f64>,
-    /// Ball sizes in the charge [mm].
+    /// Ball sizes in the charge \[mm\].
     #[serde(default)]
     pub ball_sizes_mm: Vec<f64>,
     /// Mass fraction of each ball size [-].
@@ -109,9 +109,9 @@ pub struct FitDefaults {
 pub struct TestSpec {
     /// Test id, as in `sieves.csv`.
     pub id: String,
-    /// Upper size of a mono-sized feed class [mm].
+    /// Upper size of a mono-sized feed class \[mm\].
     pub feed_top_mm: Option<f64>,
-    /// Lower size of a mono-sized feed class [mm].
+    /// Lower size of a mono-sized feed class \[mm\].
     pub feed_bottom_mm: Option<f64>,
     /// Mass fraction of each ore in the feed; pure-ore tests have one entry = 1.
     pub composition: BTreeMap<String, f64>,

@@ -49,20 +49,20 @@ pub const COLUMNS: [&str; 5] = ["test", "time_min", "size_mm", "retained_g", "co
 /// One sieve analysis: the mass retained on each sieve of one sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SieveAnalysis {
-    /// Grinding time [min]; 0 is the feed.
+    /// Grinding time \[min\]; 0 is the feed.
     pub time_min: f64,
     /// Component of a blend this analysis covers; `None` for the whole sample.
     pub component: Option<String>,
-    /// Sieve apertures [mm], strictly decreasing (the pan excluded).
+    /// Sieve apertures \[mm\], strictly decreasing (the pan excluded).
     pub sieves_mm: Vec<f64>,
-    /// Mass retained on each sieve [g], pan last (`sieves_mm.len() + 1` values).
+    /// Mass retained on each sieve \[g\], pan last (`sieves_mm.len() + 1` values).
     pub retained_g: Vec<f64>,
     /// Line of the sample's first row in the file.
     pub first_line: u64,
 }
 
 impl SieveAnalysis {
-    /// Total mass of the sample [g].
+    /// Total mass of the sample \[g\].
     pub fn total_g(&self) -> f64 {
         self.retained_g.iter().sum()
     }
@@ -93,12 +93,12 @@ impl TestSieves {
         &self.samples[0]
     }
 
-    /// The sieve series of the test [mm].
+    /// The sieve series of the test \[mm\].
     pub fn sieves_mm(&self) -> &[f64] {
         &self.samples[0].sieves_mm
     }
 
-    /// Grinding times [min] of the whole-sample analyses, feed (0) included.
+    /// Grinding times \[min\] of the whole-sample analyses, feed (0) included.
     pub fn times_min(&self) -> Vec<f64> {
         self.samples.iter().map(|s| s.time_min).collect()
     }
@@ -574,11 +574,11 @@ fn component_note(c: &Option<String>) -> String {
 pub struct SieveRecord {
     /// Test id.
     pub test: String,
-    /// Grinding time [min].
+    /// Grinding time \[min\].
     pub time_min: f64,
-    /// Aperture retained on [mm]; 0 for the pan.
+    /// Aperture retained on \[mm\]; 0 for the pan.
     pub size_mm: f64,
-    /// Mass retained [g].
+    /// Mass retained \[g\].
     pub retained_g: f64,
     /// Blend component, or `None` for the whole sample.
     pub component: Option<String>,

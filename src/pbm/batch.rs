@@ -246,7 +246,7 @@ impl BatchGrinding {
         }
     }
 
-    /// Class fractions (or masses) at each time in `times_min` [min] from the feed `feed`
+    /// Class fractions (or masses) at each time in `times_min` \[min\] from the feed `feed`
     /// (same unit; pan last): Reid where it is accurate, the exponential otherwise.
     pub fn solve(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
         let n = self.n_classes();
@@ -427,7 +427,7 @@ pub struct Decays {
 }
 
 impl Decays {
-    /// `exp(-S_j t)` of `rates` [1/min] at every time of `times_min` [min]
+    /// `exp(-S_j t)` of `rates` [1/min] at every time of `times_min` \[min\]
     /// (`n_times x n`, row-major).
     pub fn at(&mut self, rates: &[f64], times_min: &[f64]) -> &[f64] {
         if self.rates != rates || self.times_min != times_min {
@@ -478,7 +478,7 @@ impl ReidSolution {
         self.coefficients[i * self.n + j]
     }
 
-    /// The state at `time_min` [min] into `w` (length `n`).
+    /// The state at `time_min` \[min\] into `w` (length `n`).
     pub fn evaluate(&mut self, time_min: f64, w: &mut [f64]) {
         for (e, s) in self.exponentials.iter_mut().zip(&self.rates) {
             *e = (-s * time_min).exp();

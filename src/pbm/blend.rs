@@ -30,7 +30,7 @@
 //!
 //! Because the shares `x_k` are constant in a batch grind, all factors are constant in
 //! time and each component is solved exactly (Reid D3 / matrix exponential). The general
-//! [`crate::pbm::integrate`] path is used by [`BlendGrinding`] through
+//! [`crate::pbm::integrate()`] path is used by [`BlendGrinding`] through
 //! [`crate::pbm::GrindingKinetics`] for interaction laws that depend on the evolving
 //! state (e.g. a grindability that follows each component's current PSD).
 //!
@@ -147,7 +147,7 @@ pub struct Blend {
 /// A predicted blend grind.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BlendPrediction {
-    /// Grinding times [min].
+    /// Grinding times \[min\].
     pub times_min: Vec<f64>,
     /// Class fractions of the whole blend per time (pan last), summing to 1.
     pub total: Vec<Vec<f64>>,
@@ -297,7 +297,7 @@ impl Blend {
         self.predict_with_factors(&vec![1.0; self.components.len()], feeds, times_min)
     }
 
-    /// Grinding time [min] for the blend's P80 to reach `target_p80_mm`, by bisection on
+    /// Grinding time \[min\] for the blend's P80 to reach `target_p80_mm`, by bisection on
     /// log time (P80 falls monotonically in a batch grind). `None` if the target is not
     /// reached within `max_time_min` or is coarser than the feed's P80.
     pub fn time_to_p80(

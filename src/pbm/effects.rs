@@ -203,7 +203,7 @@ pub struct ChippingGrinding {
     combined: BatchGrinding,
     /// Chipping rate `k_c` [1/min].
     pub chip_rate: f64,
-    /// Size below which chips land [mm] (a sieve of the classes).
+    /// Size below which chips land \[mm\] (a sieve of the classes).
     pub chip_size_mm: f64,
 }
 

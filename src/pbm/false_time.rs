@@ -147,7 +147,7 @@ impl<'s> PopulationGrinding<'s> {
         })
     }
 
-    /// Class masses (or fractions) of the charge at every time of `times_min` [min]
+    /// Class masses (or fractions) of the charge at every time of `times_min` \[min\]
     /// (non-decreasing) from the feed `feed` into `out` (`n_times x n`, row-major).
     pub fn solve_into(
         &mut self,

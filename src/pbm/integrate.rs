@@ -91,7 +91,7 @@ pub struct IntegrationStats {
 /// States at the requested times and how they were computed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
-    /// Output times [min].
+    /// Output times \[min\].
     pub times_min: Vec<f64>,
     /// State at each output time.
     pub states: Vec<Vec<f64>>,

@@ -4,7 +4,7 @@
 //! that a first-order model misses make rates depend on the grinding time or on the state
 //! of the charge: fines cushioning (`S_i(t) = S_i / (1 + c F(t))`, docs/theory.md §6), blends
 //! whose components share the mill's energy, rates from a DEM spectrum that evolves. Those
-//! models implement [`GrindingKinetics`] and are solved by [`crate::pbm::integrate`].
+//! models implement [`GrindingKinetics`] and are solved by [`crate::pbm::integrate()`].
 //!
 //! [`VariableRateGrinding`] is the common case: a fixed breakage distribution `b` with
 //! selection rates supplied by a [`SelectionRates`] model at every instant,

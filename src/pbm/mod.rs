@@ -12,7 +12,7 @@
 //! - [`false_time`]: a charge of sub-populations with a common slowdown, solved exactly
 //!   (Reid's form in a false time, or the exponential of an augmented system).
 //! - [`kinetics`]: models whose rates depend on time or state.
-//! - [`integrate`]: the general integrator for those models.
+//! - [`integrate()`]: the general integrator for those models.
 //! - [`model`]: an ore model (classes + selection + breakage) and its predictions.
 //! - [`effects`]: effects beyond first-order grinding (fines cushioning, strength
 //!   distribution, chipping) as forward models.

@@ -24,7 +24,7 @@ pub struct OreModel {
 /// A predicted batch grind: class fractions at each time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prediction {
-    /// Grinding times [min].
+    /// Grinding times \[min\].
     pub times_min: Vec<f64>,
     /// Class mass fractions per time, pan last, each summing to 1.
     pub fractions: Vec<Vec<f64>>,

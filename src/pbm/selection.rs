@@ -26,7 +26,7 @@ pub enum SizeConvention {
 }
 
 impl SizeConvention {
-    /// The representative size [mm] of class `k` under this convention.
+    /// The representative size \[mm\] of class `k` under this convention.
     pub fn size_mm(self, classes: &SizeClasses, k: usize) -> f64 {
         match self {
             SizeConvention::UpperSize => classes.upper_size_mm(k),
@@ -47,7 +47,7 @@ impl SizeConvention {
 /// fall for particles too large to be nipped properly by the balls.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CoarseCorrection {
-    /// Size where the correction factor is 0.5 [mm].
+    /// Size where the correction factor is 0.5 \[mm\].
     pub mu_mm: f64,
     /// How fast rates fall in the abnormal region, Lambda > 0 [-].
     pub lambda: f64,
@@ -65,7 +65,7 @@ pub struct AustinSelection {
 }
 
 impl AustinSelection {
-    /// Reference size `x0` of D5 [mm].
+    /// Reference size `x0` of D5 \[mm\].
     pub const REFERENCE_SIZE_MM: f64 = 1.0;
 
     /// The pure power law `S = a x^alpha` (x in mm).
@@ -119,7 +119,7 @@ impl AustinSelection {
         }
     }
 
-    /// Size [mm] where the D5 curve peaks, if it has a coarse correction with
+    /// Size \[mm\] where the D5 curve peaks, if it has a coarse correction with
     /// `Lambda > alpha > 0`: `x_m = mu (alpha / (Lambda - alpha))^(1/Lambda)`.
     pub fn peak_size_mm(&self) -> Option<f64> {
         let c = self.coarse?;

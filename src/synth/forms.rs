@@ -3,8 +3,9 @@
 //! [`crate::synth::hidden`] hides each effect of docs/theory.md §6 in the very form the
 //! diagnosis fits, so detecting it there proves little. This module hides the same
 //! effects in **other published formulations** (docs/theory.md §6.1-§6.7, the forms not
-//! marked "implemented") and over other parameter ranges, plus one effect outside the
-//! list, so `grindkin diagnose` can be judged on data it was not built on (issue 13):
+//! marked "implemented") and over other parameter ranges, so `grindkin diagnose` can be
+//! judged on data it was not built on (issue 13). Per-parent breakage is scored as the
+//! effect it is a form of, `non_normalizable_breakage` (`Effect::family`):
 //!
 //! | effect | form | what is hidden |
 //! |---|---|---|
@@ -30,9 +31,8 @@ use crate::pbm::selection::AustinSelection;
 use crate::sizes::SizeClasses;
 use crate::synth::hidden::{Hidden, HiddenDraw, HiddenEffect, HiddenOre};
 
-/// One independent formulation: the effect it hides (its identifier, or
-/// [`UNLISTED`] for the effect outside the diagnosis list), the form's name and the
-/// generator.
+/// One independent formulation: the effect it hides (a diagnosis candidate's
+/// identifier), the form's name and the generator.
 #[derive(Clone, Copy)]
 pub struct Form {
     /// The effect's identifier (docs/theory.md §6), the true label of the data.

@@ -125,13 +125,13 @@ pub fn hidden_identifier(effect: Option<&dyn HiddenEffect>) -> &'static str {
     effect.map_or("none", |e| e.identifier())
 }
 
-/// Sieves of the hidden-effect datasets [mm]: sqrt(2) series 3.35-0.075 (15 classes with
+/// Sieves of the hidden-effect datasets \[mm\]: sqrt(2) series 3.35-0.075 (15 classes with
 /// the pan), top size 4.75 mm.
 pub fn hidden_classes() -> SizeClasses {
     SizeClasses::with_top(sqrt2_series(3.35, 0.075), 4.75).expect("valid series")
 }
 
-/// Grinding times of the hidden-effect datasets [min].
+/// Grinding times of the hidden-effect datasets \[min\].
 pub const HIDDEN_TIMES_MIN: [f64; 8] = [0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 30.0];
 
 /// Feed classes: -4.75+3.35, -2.36+1.70, -1.18+0.85, -0.600+0.425 mm.

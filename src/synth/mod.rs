@@ -47,18 +47,18 @@ pub fn rng(seed: u64) -> Rng {
 /// Errors of the sieving process.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SievingNoise {
-    /// Mass of the sample sieved [g].
+    /// Mass of the sample sieved \[g\].
     pub sample_mass_g: f64,
     /// Relative standard deviation of the mass on each sieve before the sample is closed
     /// to its total [-]. A screen holding a share `w` ends with a relative error of about
     /// `relative_sd * sqrt((1 - w)^2 + sum_(j != i) w_j^2)`: the full value on minor
     /// screens, less on a screen holding most of the sample.
     pub relative_sd: f64,
-    /// Absolute standard deviation of each weighed mass [g].
+    /// Absolute standard deviation of each weighed mass \[g\].
     pub absolute_sd_g: f64,
     /// Range of the fraction of a sample lost in handling [-].
     pub loss_fraction: (f64, f64),
-    /// Balance resolution [g].
+    /// Balance resolution \[g\].
     pub resolution_g: f64,
 }
 
@@ -87,7 +87,7 @@ impl SievingNoise {
     }
 
     /// Sieves a sample whose true class fractions are `fractions` (pan last); returns
-    /// the weighed masses [g] per class.
+    /// the weighed masses \[g\] per class.
     pub fn sieve(&self, fractions: &[f64], rng: &mut Rng) -> Vec<f64> {
         let n = fractions.len();
         let standard = Normal::new(0.0, 1.0).expect("unit normal");

@@ -25,10 +25,10 @@ pub const MALACHITE_SEED: u64 = 7;
 /// Default seed of the gold-blends reconstruction.
 pub const GOLD_BLENDS_SEED: u64 = 11;
 
-/// Grinding times of the thesis's one-size-fraction tests [min].
+/// Grinding times of the thesis's one-size-fraction tests \[min\].
 pub const THESIS_TIMES_MIN: [f64; 9] = [0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0];
 
-/// Malachite sieves [mm]: the thesis's classes 2.36/2.00/1.70/1.40/1.00, then a
+/// Malachite sieves \[mm\]: the thesis's classes 2.36/2.00/1.70/1.40/1.00, then a
 /// sqrt(2) series down to 63 um (13 sieves + pan = 14 classes), top size 3.35 mm.
 pub const MALACHITE_SIEVES_MM: [f64; 13] = [
     2.36, 2.00, 1.70, 1.40, 1.00, 0.710, 0.500, 0.355, 0.250, 0.180, 0.125, 0.090, 0.063,
@@ -221,7 +221,7 @@ pub struct GoldOre {
     pub breakage: AustinBreakage,
 }
 
-/// Gold-blend sieves [mm]: a sqrt(2) series 1.70-0.053 mm + pan (12 classes), top 2.36 mm.
+/// Gold-blend sieves \[mm\]: a sqrt(2) series 1.70-0.053 mm + pan (12 classes), top 2.36 mm.
 pub const GOLD_SIEVES_MM: [f64; 11] = [
     1.70, 1.18, 0.850, 0.600, 0.425, 0.300, 0.212, 0.150, 0.106, 0.075, 0.053,
 ];

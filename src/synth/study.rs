@@ -22,7 +22,7 @@ pub struct SyntheticStudy {
     pub classes: SizeClasses,
     /// Feed class of each test.
     pub feed_classes: Vec<usize>,
-    /// Grinding times [min] (> 0, increasing), the same for every test.
+    /// Grinding times \[min\] (> 0, increasing), the same for every test.
     pub times_min: Vec<f64>,
     /// Share of each feed in its class (the rest is misplaced undersize) [-].
     pub purity: f64,

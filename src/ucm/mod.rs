@@ -9,7 +9,7 @@
 //! where its fragments go. Summing over the spectrum ([`rates`]) gives `S_i` and `b_ij`,
 //! and the batch solver gives the product. A few ore and capture parameters are
 //! calibrated at one mill condition against rates fitted from batch tests
-//! ([`calibrate`]); the calibrated ore then predicts other conditions from their spectra.
+//! ([`calibrate()`]); the calibrated ore then predicts other conditions from their spectra.
 //!
 //! - [`spectrum`]: a DEM run's collision-energy spectra (`spectra.csv`, `summary.json`)
 //!   and their checks (no events, wrong units, energy balance, media).
@@ -17,10 +17,10 @@
 //!   t-family, or Austin's B).
 //! - [`capture`]: the caught monolayer, the share of events catching ore, the energy split.
 //! - [`ore`]: [`UcmOre`], the ore as the UCM sees it, describing its own parameters with
-//!   their provenance; [`file`] reads and writes it as `ore.toml`.
+//!   their provenance; [`mod@file`] reads and writes it as `ore.toml`.
 //! - [`rates`]: `S_i` and `b_ij` from a spectrum (D13), and D14 kept bin by bin.
-//! - [`predict`]: PSDs through the batch solver, time to a target P80, energy per tonne.
-//! - [`calibrate`]: fitting the ore and capture parameters to fitted rates, with
+//! - [`mod@predict`]: PSDs through the batch solver, time to a target P80, energy per tonne.
+//! - [`mod@calibrate`]: fitting the ore and capture parameters to fitted rates, with
 //!   uncertainty and identifiability flags.
 //! - [`report`]: the report folders of `grindkin ucm` (plots, CSV, JSON).
 //!

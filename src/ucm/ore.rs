@@ -6,7 +6,7 @@
 //! ([`Capture`]), optional surface breakage ([`SurfaceBreakage`]) and the media its tests
 //! were ground with. It describes its own continuous parameters the way every fitted
 //! model of grindkin does ([`UcmOre::parameters`]: name, unit, meaning, bounds, current
-//! value), so [`crate::ucm::calibrate`] can fit any subset of them with the project's
+//! value), so [`crate::ucm::calibrate()`] can fit any subset of them with the project's
 //! Levenberg-Marquardt. Every parameter carries a [`Provenance`] tag: calibrated,
 //! literature, derived or guess.
 
