@@ -34,13 +34,13 @@ pub struct BlendArgs {
     /// What-if composition, e.g. S=0.4,L=0.2,N=0.4 (shares sum to 1).
     #[arg(long)]
     composition: Option<String>,
-    /// Target P80 \[mm\] for the what-if: the grinding time to reach it is reported.
+    /// Target P80 [mm] for the what-if: the grinding time to reach it is reported.
     #[arg(long, allow_negative_numbers = true)]
     target_p80: Option<f64>,
-    /// Times \[min\] of the what-if PSDs (default: the blend tests' times).
+    /// Times [min] of the what-if PSDs (default: the blend tests' times).
     #[arg(long, allow_hyphen_values = true)]
     times: Option<String>,
-    /// Longest grinding time searched for the target \[min\].
+    /// Longest grinding time searched for the target [min].
     #[arg(long, default_value_t = 240.0, allow_negative_numbers = true)]
     max_time: f64,
     /// D5 form of the pure-ore fits.

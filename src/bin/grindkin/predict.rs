@@ -51,9 +51,9 @@ struct PredictJson<'a> {
     fractions: &'a [Vec<f64>],
     /// Cumulative fraction passing each sieve per time.
     cumulative_passing: Vec<Vec<f64>>,
-    /// P80 per time \[mm\]; null where 80 % passing lies inside the pan.
+    /// P80 per time [mm]; null where 80 % passing lies inside the pan.
     p80_mm: Vec<Option<f64>>,
-    /// P50 per time \[mm\].
+    /// P50 per time [mm].
     p50_mm: Vec<Option<f64>>,
     feed: &'a str,
 }

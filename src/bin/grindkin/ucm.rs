@@ -136,10 +136,10 @@ pub struct CompareArgs {
     ore: PathBuf,
     #[command(flatten)]
     feed: FeedArgs,
-    /// Target P80 \[mm\].
+    /// Target P80 [mm].
     #[arg(long)]
     target_p80: f64,
-    /// Grinding times of the predicted PSDs \[min\] (default: the thesis's 0.5-30 min).
+    /// Grinding times of the predicted PSDs [min] (default: the thesis's 0.5-30 min).
     #[arg(long)]
     times: Option<String>,
     /// Print JSON instead of a table.
