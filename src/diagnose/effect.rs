@@ -692,6 +692,25 @@ mod tests {
         assert!(effect_by_identifier("none").is_none());
     }
 
+    /// An effect's forms name it: every family is itself a registered candidate that is
+    /// its own family, and per-parent breakage is non-normalisable breakage.
+    #[test]
+    fn every_form_names_a_registered_effect() {
+        for e in all_effects() {
+            let family = effect_by_identifier(e.family()).unwrap_or_else(|| {
+                panic!("{}: family {} unregistered", e.identifier(), e.family())
+            });
+            assert_eq!(family.family(), e.family(), "{}", e.identifier());
+            assert_eq!(family_of(e.identifier()), e.family());
+        }
+        assert_eq!(
+            family_of("per_parent_breakage"),
+            "non_normalizable_breakage"
+        );
+        assert_eq!(family_of("selection_shape"), "selection_shape");
+        assert_eq!(family_of("none"), "none");
+    }
+
     /// The registry is what the calibration suite iterates: every registered effect must
     /// have a generator that hides it (data unlike the clean control's of the same seed),
     /// with its identifier in `truth.toml`, reproducibly and readable by the readers.

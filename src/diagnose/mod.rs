@@ -1112,7 +1112,10 @@ pub fn diagnose(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::diagnose::effect::{CoarseAbnormalBreakage, FinesCushioning, SelectionShape};
+    use crate::diagnose::effect::{
+        CoarseAbnormalBreakage, FinesCushioning, NonNormalizableBreakage, PerParentBreakage,
+        SelectionShape,
+    };
     use crate::io::atomic::Overwrite;
     use crate::synth::hidden::hidden_effect_dataset;
 
@@ -1209,5 +1212,35 @@ mod tests {
         )
         .unwrap();
         assert!(kept.is_none(), "{:?}", kept.map(|k| k.2));
+    }
+
+    /// One form of an effect at a time: with D7's `Phi_j` trend in the model, its
+    /// per-class form is not tried on top (it would name the same effect twice), while
+    /// on the baseline it is.
+    #[test]
+    fn a_second_form_of_an_effect_in_the_model_is_not_tried() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = shape_data(&tmp.path().join("shape"));
+        let settings = Settings::default();
+        let stage = |effects: Vec<&'static dyn Effect>| {
+            let model = EffectModel::new(baseline_model(), effects, &data);
+            let values = model.parameters(&data).iter().map(|p| p.start).collect();
+            Stage::Ore {
+                ore: "shape".into(),
+                data: &data,
+                model,
+                values,
+            }
+        };
+        let on_trend = stage(vec![&NonNormalizableBreakage]);
+        assert!(select::extend_ore(&PerParentBreakage, &on_trend, &settings)
+            .unwrap()
+            .is_none());
+        let on_baseline = stage(vec![]);
+        assert!(
+            select::extend_ore(&PerParentBreakage, &on_baseline, &settings)
+                .unwrap()
+                .is_some()
+        );
     }
 }
