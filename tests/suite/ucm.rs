@@ -428,30 +428,35 @@ fn assert_recovered(cal: &grindkin::ucm::Calibration, known: &[(&str, f64)]) {
     assert!(cal.max_relative_error < 0.10, "{:?}", cal.relative_errors);
 }
 
-#[test]
-fn round_trip_recovers_the_known_response_within_its_intervals() {
-    let ore = known_ore();
+/// One round trip of `ore` on the synthetic reference spectrum: its rates, turned into
+/// sieve data with noise (`seed`), fitted with `selection`, and calibrated with the
+/// parameters `start` names free, started at their values there (the rest of the
+/// response known). Prints the fitted rates against the true ones; returns the
+/// calibration.
+fn round_trip(
+    ore: &UcmOre,
+    seed: u64,
+    selection: SelectionChoice,
+    start: &[(&str, f64)],
+) -> grindkin::ucm::Calibration {
     let spectrum = synthetic(160.0, 3e-4);
     let charge = Charge::new(4.43).unwrap();
-    let truth = UcmRates::compute(&ore, &spectrum, &charge).unwrap();
+    let truth = UcmRates::compute(ore, &spectrum, &charge).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let data_dir = dir.path().join("data");
-    round_trip_dataset(&data_dir, &truth, 11);
-    // Fitted as `grindkin fit` does (back-calculation, D5 form chosen automatically).
-    let fitted = fitted_feed_rates(&data_dir, SelectionChoice::Auto);
+    round_trip_dataset(&data_dir, &truth, seed);
+    let fitted = fitted_feed_rates(&data_dir, selection);
     let target = RateTarget {
         classes: (0..6).collect(),
         rates_per_min: fitted.clone(),
     };
-    // Calibrated from the research note's placeholders (theta_c = 0.3, E_inf = 100,
-    // d0 = 8 mm), the rest of the response known.
-    let mut start = ore.clone();
-    start.set("theta_c", 0.3);
-    start.set("e_inf", 100.0);
-    start.set("d0", 8.0);
-    let free: Vec<String> = ["theta_c", "e_inf", "d0"].map(String::from).to_vec();
+    let mut from = ore.clone();
+    for &(name, value) in start {
+        from.set(name, value);
+    }
+    let free: Vec<String> = start.iter().map(|(name, _)| name.to_string()).collect();
     let cal = calibrate(
-        &start,
+        &from,
         &spectrum,
         &charge,
         &target,
@@ -459,6 +464,30 @@ fn round_trip_recovers_the_known_response_within_its_intervals() {
         &CalibrationSettings::default(),
     )
     .unwrap();
+    eprintln!(
+        "fitted rates vs true: {:?}; calibrated vs fitted: {:?}; flags {:?}",
+        fitted
+            .iter()
+            .zip(&truth.selection_per_min)
+            .map(|(f, t)| f / t - 1.0)
+            .collect::<Vec<_>>(),
+        cal.relative_errors,
+        cal.flags
+    );
+    cal
+}
+
+#[test]
+fn round_trip_recovers_the_known_response_within_its_intervals() {
+    // Fitted as `grindkin fit` does (back-calculation, D5 form chosen automatically),
+    // calibrated from the research note's placeholders (theta_c = 0.3, E_inf = 100,
+    // d0 = 8 mm).
+    let cal = round_trip(
+        &known_ore(),
+        11,
+        SelectionChoice::Auto,
+        &[("theta_c", 0.3), ("e_inf", 100.0), ("d0", 8.0)],
+    );
     // The six classes cannot separate theta_c from E_inf and d0 well (a featureless
     // stretch of the rate curve), and the calibration says so.
     assert!(
@@ -469,15 +498,6 @@ fn round_trip_recovers_the_known_response_within_its_intervals() {
         cal.flags
     );
     assert_recovered(&cal, &[("theta_c", 0.5), ("e_inf", 300.0), ("d0", 3.0)]);
-    eprintln!(
-        "fitted rates vs true: {:?}; calibrated vs fitted: {:?}",
-        fitted
-            .iter()
-            .zip(&truth.selection_per_min)
-            .map(|(f, t)| f / t - 1.0)
-            .collect::<Vec<_>>(),
-        cal.relative_errors
-    );
 }
 
 /// The round trip with a nip limit (D22) in the known ore: its rates peak inside the
@@ -495,50 +515,25 @@ fn round_trip_with_a_nip_limit_recovers_the_nip_size_and_the_response() {
         size_ratio: 0.25,
         exponent: 6.0,
     });
-    let spectrum = synthetic(160.0, 3e-4);
-    let charge = Charge::new(4.43).unwrap();
-    let truth = UcmRates::compute(&ore, &spectrum, &charge).unwrap();
+    let truth =
+        UcmRates::compute(&ore, &synthetic(160.0, 3e-4), &Charge::new(4.43).unwrap()).unwrap();
     let s = &truth.selection_per_min;
     let peak = (0..6).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap();
     assert!(
         0 < peak && peak < 5,
         "the rates peak at class {peak}: {s:?}"
     );
-    let dir = tempfile::tempdir().unwrap();
-    let data_dir = dir.path().join("data");
-    round_trip_dataset(&data_dir, &truth, 12);
-    let fitted = fitted_feed_rates(&data_dir, SelectionChoice::Free);
-    let target = RateTarget {
-        classes: (0..6).collect(),
-        rates_per_min: fitted.clone(),
-    };
-    let mut start = ore.clone();
-    start.set("theta_c", 0.3);
-    start.set("e_inf", 100.0);
-    start.set("d0", 8.0);
-    start.set("nip_ratio", 0.5);
-    start.set("nip_exponent", 3.0);
-    let free: Vec<String> = ["theta_c", "e_inf", "d0", "nip_ratio", "nip_exponent"]
-        .map(String::from)
-        .to_vec();
-    let cal = calibrate(
-        &start,
-        &spectrum,
-        &charge,
-        &target,
-        &free,
-        &CalibrationSettings::default(),
-    )
-    .unwrap();
-    eprintln!(
-        "fitted rates vs true: {:?}; calibrated vs fitted: {:?}; flags {:?}",
-        fitted
-            .iter()
-            .zip(s)
-            .map(|(f, t)| f / t - 1.0)
-            .collect::<Vec<_>>(),
-        cal.relative_errors,
-        cal.flags
+    let cal = round_trip(
+        &ore,
+        12,
+        SelectionChoice::Free,
+        &[
+            ("theta_c", 0.3),
+            ("e_inf", 100.0),
+            ("d0", 8.0),
+            ("nip_ratio", 0.5),
+            ("nip_exponent", 3.0),
+        ],
     );
     let nip = cal
         .estimates

@@ -94,15 +94,6 @@ impl Mill {
     }
 }
 
-/// The tiny mill with the thesis's coefficients, `contact` replacing some of them.
-fn tiny_case(contact: &[(&str, f64)], drum_diameter_m: f64) -> String {
-    TINY.case(contact, drum_diameter_m)
-}
-
-fn protocol() -> RunProtocol {
-    TINY.protocol()
-}
-
 /// A measured condition of the tiny mill: id, ball mass [kg], speed [rpm].
 type Condition = (&'static str, f64, f64);
 
@@ -164,14 +155,14 @@ fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
 fn calibration_of_two_coefficients_recovers_the_hidden_ones_and_a_rerun_runs_nothing() {
     let hidden = [("rolling_ball_wall", 0.04), ("friction_ball_ball", 0.3)];
     let condition = [("c1", CHARGE_KG, 85.0)];
-    let made = dem_values(&tiny_case(&hidden, 0.15), protocol(), &condition, 101);
+    let made = dem_values(&TINY.case(&hidden, 0.15), TINY.protocol(), &condition, 101);
     let dir = tempfile::tempdir().unwrap();
     let measured = write(
         dir.path(),
         "measured.csv",
         &table(&condition, &[(made[0].0, Some(made[0].1))]),
     );
-    let base = write(dir.path(), "base.toml", &tiny_case(&[], 0.15));
+    let base = write(dir.path(), "base.toml", &TINY.case(&[], 0.15));
     let out = dir.path().join("cal");
     let args = |out: &Path| {
         vec![
@@ -242,13 +233,13 @@ fn validation_reports_every_row_and_the_rms_they_imply() {
     let conditions = [("slow", CHARGE_KG, 75.0), ("fast", CHARGE_KG, 95.0)];
     let dir = tempfile::tempdir().unwrap();
     // measured: 10 % above and 5 % below what the case gives, shoulders 4 deg off
-    let made = dem_values(&tiny_case(&[], 0.15), protocol(), &conditions, 1);
+    let made = dem_values(&TINY.case(&[], 0.15), TINY.protocol(), &conditions, 1);
     let values = [
         (made[0].0 * 1.1, Some(made[0].1 + 4.0)),
         (made[1].0 * 0.95, Some(made[1].1 - 4.0)),
     ];
     let measured = write(dir.path(), "measured.csv", &table(&conditions, &values));
-    let case = write(dir.path(), "case.toml", &tiny_case(&[], 0.15));
+    let case = write(dir.path(), "case.toml", &TINY.case(&[], 0.15));
     let v = json_of(&[
         "dem",
         "validate",
