@@ -21,6 +21,8 @@
 //!   of docs/theory.md §6 explains it, and how much adding it closes the gap.
 //! - [`stats`]: AICc, F and chi-square tests, t, normal and sample quantiles (through
 //!   `statrs`), shared by the estimators.
+//! - [`quadrature`]: Gaussian rules of the normal and gamma distributions, for mixtures
+//!   of particles whose rates or energies vary within a class.
 //! - [`dem`]: the soft-sphere DEM of the mill charge (geometry, contact, neighbour search,
 //!   integration, measurement).
 //! - [`ucm`]: breakage rates from the DEM's collision-energy spectra (D13, D14), calibrated
@@ -39,6 +41,7 @@ pub mod fit;
 pub mod io;
 pub mod pbm;
 pub mod plot;
+pub mod quadrature;
 pub mod sizes;
 pub mod stats;
 pub mod synth;

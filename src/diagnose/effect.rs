@@ -17,7 +17,9 @@
 //! | identifier | extension | extra parameters |
 //! |---|---|---|
 //! | `fines_cushioning` | `S_i(t) = S_i / (1 + c F(t))`, `F` = fraction passing the finest sieve | `c` |
+//! | `rate_relaxation` (a form of `fines_cushioning`) | every rate times `kappa(t) = kappa_inf + (1 - kappa_inf) exp(-t / tau)`, solved in false time | `kappa_inf`, `tau` |
 //! | `strength_distribution` | every class holds a weak share `f` breaking `rho` times faster than the rest (initial mean rate kept) | `f`, `rho` |
+//! | `rate_distribution` (a form of `strength_distribution`) | the rates within every class gamma-distributed around `S_i` ([`crate::pbm::effects::gamma_rate_multipliers`]), progeny inheriting their parent's strength | `cv` |
 //! | `non_normalizable_breakage` | D6 with `Phi_j = Phi (s_j/s_1)^-delta` | `delta` |
 //! | `coarse_abnormal_breakage` | D5's coarse-size factor `1 / (1 + (x/mu)^Lambda)` | `mu`, `lambda` |
 //! | `selection_shape` | a free-form rate per class held smooth by D23's roughness penalty (weight [`SHAPE_SMOOTHNESS`]) instead of D5 | one rate per reference class, replacing `a`, `alpha` (and `mu`, `lambda`) |
@@ -31,7 +33,10 @@ use crate::fit::data::FitData;
 use crate::fit::model::{AustinModel, SelectionForm};
 use crate::fit::params::{Parameter, Transform};
 use crate::pbm::batch::BatchGrinding;
-use crate::pbm::effects::{ChippingGrinding, CushionedGrinding, FirstOrder, TwoStrengthGrinding};
+use crate::pbm::effects::{
+    gamma_rate_multipliers, relaxing_false_time_min, ChippingGrinding, CushionedGrinding,
+    FalseTimeGrinding, FirstOrder, MixtureGrinding, TwoStrengthGrinding,
+};
 use crate::pbm::false_time::Population;
 use crate::sizes::SizeClasses;
 use crate::synth::hidden::{BlendTruth, Hidden, HiddenDraw, HiddenEffect};
@@ -66,6 +71,13 @@ pub trait Kinetics: Sync {
         _populations: &mut Vec<Population>,
     ) -> Result<(), ModelError> {
         Ok(())
+    }
+
+    /// Moves the grinding times `times_min` \[min\] to the false times `theta(t)` \[min\]
+    /// of a common time factor `kappa(t)` on every rate (docs/theory.md §2.5), in place;
+    /// returns whether it did (default: D1's own clock).
+    fn false_time(&self, _values: &[f64], _times_min: &mut [f64]) -> Result<bool, ModelError> {
+        Ok(false)
     }
 
     /// Adds `u_i` [-] of a common slowdown `1 / (1 + sum_i u_i w_i)` of all rates to
@@ -147,7 +159,9 @@ pub trait Effect: HiddenEffect + Send + Sync + std::fmt::Debug {
 pub fn all_effects() -> Vec<&'static dyn Effect> {
     vec![
         &FinesCushioning,
+        &RateRelaxation,
         &StrengthDistribution,
+        &RateDistribution,
         &NonNormalizableBreakage,
         &CoarseAbnormalBreakage,
         &Chipping,
@@ -232,6 +246,102 @@ impl Effect for FinesCushioning {
     }
     fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
         vec![("c", 1e-4)]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
+    }
+}
+
+/// `rate_relaxation`: fines cushioning as a common time factor on every rate, relaxing
+/// from 1 to `kappa_inf` with the time constant `tau` (docs/theory.md §6.1 (c)): the form
+/// for data whose slowdown follows time rather than the fines content, and the only one
+/// that also describes **acceleration** (`kappa_inf > 1`). Solved exactly in false time.
+#[derive(Debug, Clone, Copy)]
+pub struct RateRelaxation;
+
+impl Kinetics for RateRelaxation {
+    fn false_time(&self, values: &[f64], times_min: &mut [f64]) -> Result<bool, ModelError> {
+        let (kappa_inf, tau_min) = (values[0], values[1]);
+        if !(kappa_inf > 0.0 && kappa_inf.is_finite() && tau_min > 0.0 && tau_min.is_finite()) {
+            return Err(ModelError::Selection(format!(
+                "time factor kappa_inf = {kappa_inf} and tau = {tau_min} min must be > 0"
+            )));
+        }
+        for t in times_min.iter_mut() {
+            *t = relaxing_false_time_min(*t, kappa_inf, tau_min);
+        }
+        Ok(true)
+    }
+}
+
+/// Hidden in synthetic data as: a deceleration to `kappa_inf` in [0.25, 0.5] or an
+/// acceleration to [1.5, 2.5] (even odds), `tau` in [2, 8] min, on a random base ore.
+impl HiddenEffect for RateRelaxation {
+    fn identifier(&self) -> &'static str {
+        "rate_relaxation"
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        let ore = draw.ore(false);
+        let system = ore.system(draw.classes())?;
+        let kappa_inf = if draw.uniform(0.0, 1.0) < 0.5 {
+            draw.uniform(0.25, 0.5)
+        } else {
+            draw.uniform(1.5, 2.5)
+        };
+        let tau_min = draw.uniform(2.0, 8.0);
+        let model = FalseTimeGrinding::new(system, move |t| {
+            relaxing_false_time_min(t, kappa_inf, tau_min)
+        });
+        Ok(Hidden::Ore {
+            ore,
+            model: Box::new(model),
+            parameters: format!("kappa_inf = {kappa_inf:.6}\ntau_min = {tau_min:.6}\n"),
+        })
+    }
+}
+
+impl Effect for RateRelaxation {
+    fn explanation(&self) -> &'static str {
+        "every class breaks at a rate that drifts with grinding time by one common factor: \
+         down as fines cushion the impacts, or up (acceleration) as in wet grinding at high \
+         solids"
+    }
+    fn extension(&self) -> &'static str {
+        "S_i(t) = kappa(t) S_i, kappa = kappa_inf + (1 - kappa_inf) exp(-t / tau)"
+    }
+    /// A common time factor on every rate is fines cushioning's form (c) (§6.1).
+    fn family(&self) -> &'static str {
+        HiddenEffect::identifier(&FinesCushioning)
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::slowdown_everywhere(evidence)
+    }
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        vec![
+            Parameter::new(
+                "kappa_inf",
+                "-",
+                "late rates over initial rates: below 1 a slowdown, above 1 an acceleration",
+                Transform::LogLogistic { lo: 0.02, hi: 20.0 },
+                0.5,
+                (0.25, 2.0),
+            ),
+            Parameter::new(
+                "tau",
+                "min",
+                "time constant over which the rates relax to kappa_inf times their initial \
+                 values",
+                Transform::LogLogistic {
+                    lo: 0.05,
+                    hi: 500.0,
+                },
+                5.0,
+                (1.0, 20.0),
+            ),
+        ]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("kappa_inf", 1.0)]
     }
     fn kinetics(&self) -> Option<&dyn Kinetics> {
         Some(self)
@@ -324,6 +434,87 @@ impl Effect for StrengthDistribution {
     }
     fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
         vec![("f", 0.3), ("rho", 1.0)]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
+    }
+}
+
+/// `rate_distribution`: a continuous distribution of strength, the rates of the
+/// particles of every class gamma-distributed around the class's `S_i` with coefficient
+/// of variation `cv` (docs/theory.md §6.2 (c)), progeny inheriting their parent's
+/// strength: the charge is [`crate::pbm::effects::GAMMA_RATE_NODES`] populations of the
+/// gamma rule, the initial mean rate kept.
+#[derive(Debug, Clone, Copy)]
+pub struct RateDistribution;
+
+impl Kinetics for RateDistribution {
+    fn populations(
+        &self,
+        values: &[f64],
+        populations: &mut Vec<Population>,
+    ) -> Result<(), ModelError> {
+        let multipliers = gamma_rate_multipliers(values[0])?;
+        let old = std::mem::take(populations);
+        for p in old {
+            for &(share, factor) in &multipliers {
+                populations.push(Population {
+                    share: p.share * share,
+                    rate_factor: p.rate_factor * factor,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Hidden in synthetic data as: `cv` in [0.5, 1.1], on a random base ore.
+impl HiddenEffect for RateDistribution {
+    fn identifier(&self) -> &'static str {
+        "rate_distribution"
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        let ore = draw.ore(false);
+        let system = ore.system(draw.classes())?;
+        let cv = draw.uniform(0.5, 1.1);
+        let model = MixtureGrinding::scaled(&system, &gamma_rate_multipliers(cv)?)?;
+        Ok(Hidden::Ore {
+            ore,
+            model: Box::new(model),
+            parameters: format!("distribution = \"gamma rates\"\ncv = {cv:.6}\n"),
+        })
+    }
+}
+
+impl Effect for RateDistribution {
+    fn explanation(&self) -> &'static str {
+        "the particles of a size class differ in strength continuously: the weakest break \
+         first, so the survivors break ever slower and the first-order plot curves from the \
+         start, without the two straight branches of two populations"
+    }
+    fn extension(&self) -> &'static str {
+        "w = sum_k q_k w(m_k S, t), (q_k, m_k) the 8-node rule of a gamma distribution of mean \
+         1 and coefficient of variation cv"
+    }
+    /// A continuous distribution of rates is the strength distribution's form (c) (§6.2).
+    fn family(&self) -> &'static str {
+        HiddenEffect::identifier(&StrengthDistribution)
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::two_slopes(evidence)
+    }
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        vec![Parameter::new(
+            "cv",
+            "-",
+            "coefficient of variation of the rates of the particles within a class",
+            Transform::LogLogistic { lo: 1e-3, hi: 4.0 },
+            0.6,
+            (0.3, 1.5),
+        )]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("cv", 1e-3)]
     }
     fn kinetics(&self) -> Option<&dyn Kinetics> {
         Some(self)

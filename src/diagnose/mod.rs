@@ -208,11 +208,13 @@ pub const UNEXPLAINED_VARIANCE_RATIO: f64 = 2.25;
 pub const UNEXPLAINED_RMSE_RATIO: f64 = 1.5;
 
 /// A noise estimated from the data above this relative standard deviation of a screen's
-/// mass [-] is suspect: routine sieving repeats to 2-3 %, and a misfit that curves along
-/// time inflates the pseudo-residuals (a log-normal strength distribution fitted by
-/// cushioning and two strengths: 5.0 % estimated against 2.5 % made). With a failed noise
-/// test the misfit is then reported as left, whatever the ratios to that noise say.
-pub const SUSPECT_NOISE: f64 = 0.04;
+/// mass [-] is suspect: routine sieving repeats to 2-3 %, so 3 % is the top of what
+/// sieving alone makes, and a misfit that curves along time inflates the pseudo-residuals
+/// (a log-normal strength distribution fitted by cushioning and two strengths: 5.0 %
+/// estimated against 2.5 % made; fitted by a gamma distribution and a time factor: 3.78 %,
+/// with a D8 variance ratio of 2.24 to that inflated noise). With a failed noise test the
+/// misfit is then reported as left, whatever the ratios to that noise say.
+pub const SUSPECT_NOISE: f64 = 0.03;
 
 impl Diagnosis {
     /// The first effect found, named as the effect it is a form of

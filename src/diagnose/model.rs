@@ -1,7 +1,7 @@
 //! # The baseline model extended by effects, as one [`ForwardModel`]
 //!
 //! [`EffectModel`] is Austin's first-order model (D1 with D5 and D6, [`AustinModel`])
-//! with any number of [`Effect`]s stacked on it. An effect changes the model in up to four
+//! with any number of [`Effect`]s stacked on it. An effect changes the model in up to five
 //! places, each a hook of the [`Effect`] and [`Kinetics`](crate::diagnose::effect::Kinetics) traits, applied in this order:
 //!
 //! 1. **The D5/D6 forms** ([`Effect::configure`]): the coarse-size maximum of D5
@@ -14,7 +14,10 @@
 //!    populations `p` with mass shares `q_p` whose rates are all `m_p` times the system's
 //!    (`strength_distribution`: a weak and a strong share of every class). Populations of
 //!    several effects multiply out.
-//! 4. **A common slowdown** ([`Kinetics::slowdown`](crate::diagnose::effect::Kinetics::slowdown)): all rates are divided by
+//! 4. **A clock** ([`Kinetics::false_time`](crate::diagnose::effect::Kinetics::false_time)): every rate times a common factor
+//!    `kappa(t)` of time alone (`rate_relaxation`), which is the model of steps 1-3 run
+//!    at the false time `theta(t) = integral kappa dt` (docs/theory.md §2.5), exact.
+//! 5. **A common slowdown** ([`Kinetics::slowdown`](crate::diagnose::effect::Kinetics::slowdown)): all rates are divided by
 //!    `1 + sum_i u_i w_i(t)`, a linear function of the current class fractions
 //!    (`fines_cushioning`: `u_i = c` for the classes finer than the fines size, so
 //!    `S_i(t) = S_i / (1 + c F(t))`). Slowdowns of several effects add.
@@ -99,6 +102,8 @@ pub struct EffectWorkspace {
     offsets: Vec<(usize, usize)>,
     solvers: Vec<PopulationWorkspace>,
     populations: Vec<Population>,
+    /// The grinding times of one test on the effects' clock \[min\].
+    times_min: Vec<f64>,
 }
 
 impl ForwardModel for EffectModel<'_> {
@@ -132,6 +137,7 @@ impl ForwardModel for EffectModel<'_> {
                 .map(|c| PopulationWorkspace::new(c.n_classes()))
                 .collect(),
             populations: Vec::new(),
+            times_min: Vec::new(),
         }
     }
 
@@ -175,14 +181,17 @@ impl ForwardModel for EffectModel<'_> {
                 Accuracy::Fitting,
             )?;
             for (k, t) in data.tests.iter().enumerate() {
-                if t.class_set == c {
-                    solver.solve_into(
-                        &t.feed,
-                        &t.times_min,
-                        &mut ws.solvers[c],
-                        out.test_mut(k),
-                    )?;
+                if t.class_set != c {
+                    continue;
                 }
+                ws.times_min.clear();
+                ws.times_min.extend_from_slice(&t.times_min);
+                for (j, e) in self.effects.iter().enumerate() {
+                    if let Some(kin) = e.kinetics() {
+                        kin.false_time(own(j), &mut ws.times_min)?;
+                    }
+                }
+                solver.solve_into(&t.feed, &ws.times_min, &mut ws.solvers[c], out.test_mut(k))?;
             }
         }
         Ok(())

@@ -9,6 +9,8 @@
 //! | `fines_cushioning` | [`CushionedGrinding`]: `S_i(t) = S_i / (1 + c F(t))`, `F` the fraction passing a fines size | general integrator (state-dependent rates) |
 //! | `strength_distribution` | [`TwoStrengthGrinding`]: each class holds a weak share `f` breaking `rho` times faster than the strong rest, initial mean rate kept | two exact linear solves |
 //! | `chipping` | [`ChippingGrinding`]: every class also loses mass at rate `k_c` as chips that go straight into the classes below a chip size | exact (an augmented linear system) |
+//! | a common time factor `kappa(t)` (§6.1 (c)) | [`FalseTimeGrinding`]: every rate times `kappa(t)`, e.g. the relaxation [`relaxing_false_time_min`] | exact, D1 at the false time `theta(t)` (docs/theory.md §2.5) |
+//! | a distribution of strength (§6.2 (a), (c)) | [`MixtureGrinding`]: populations whose rates are multiples of the base rates, progeny inheriting their parent's population, e.g. [`gamma_rate_multipliers`] | one exact linear solve per population |
 //!
 //! `non_normalizable_breakage` and `coarse_abnormal_breakage` are parameters of D6
 //! (`delta`) and D5 (`mu`, `Lambda`) and need no new kinetics; `blend_interaction` is in
@@ -188,6 +190,116 @@ impl GrindingModel for TwoStrengthGrinding {
             })
             .collect())
     }
+}
+
+/// D1 with every rate multiplied by a common time factor `kappa(t)` [-]: the masses at
+/// time `t` are D1's at the false time `theta(t) = integral_0^t kappa dt` \[min\]
+/// (docs/theory.md §2.5), which is exact for any `kappa > 0`.
+pub struct FalseTimeGrinding {
+    system: BatchGrinding,
+    false_time_min: Box<dyn Fn(f64) -> f64 + Send + Sync>,
+}
+
+impl FalseTimeGrinding {
+    /// `system` run on the clock `false_time_min(t)` \[min\], which must be
+    /// non-decreasing with `false_time_min(0) = 0`.
+    pub fn new(
+        system: BatchGrinding,
+        false_time_min: impl Fn(f64) -> f64 + Send + Sync + 'static,
+    ) -> Self {
+        Self {
+            system,
+            false_time_min: Box::new(false_time_min),
+        }
+    }
+}
+
+impl GrindingModel for FalseTimeGrinding {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        let theta: Vec<f64> = times_min
+            .iter()
+            .map(|&t| (self.false_time_min)(t))
+            .collect();
+        self.system.solve(feed, &theta)
+    }
+}
+
+/// The false time \[min\] at `time_min` of rates relaxing from their initial values to
+/// `kappa_inf` times them with the time constant `tau_min` \[min\] (docs/theory.md §6.1
+/// (c)): `kappa(t) = kappa_inf + (1 - kappa_inf) exp(-t / tau)`, so
+/// `theta(t) = kappa_inf t + (1 - kappa_inf) tau (1 - exp(-t / tau))`. `kappa_inf < 1`
+/// decelerates (cushioning), `> 1` accelerates; `kappa_inf = 1` is D1's own clock.
+pub fn relaxing_false_time_min(time_min: f64, kappa_inf: f64, tau_min: f64) -> f64 {
+    kappa_inf * time_min - (1.0 - kappa_inf) * tau_min * (-time_min / tau_min).exp_m1()
+}
+
+/// A charge of populations ground side by side, `(share, system)`: each population's
+/// class masses evolve by its own D1 and its progeny stay in it (a particle's strength
+/// is inherited), so the charge's class fractions are `sum_p share_p w_p(t)`.
+#[derive(Debug, Clone)]
+pub struct MixtureGrinding(Vec<(f64, BatchGrinding)>);
+
+impl MixtureGrinding {
+    /// Populations of `base` whose rates are `factor` times `base`'s, for each
+    /// `(share, factor)` of `multipliers` (shares >= 0 summing to 1, factors >= 0).
+    pub fn scaled(base: &BatchGrinding, multipliers: &[(f64, f64)]) -> Result<Self, ModelError> {
+        let total: f64 = multipliers.iter().map(|m| m.0).sum();
+        if multipliers.is_empty()
+            || (total - 1.0).abs() > 1e-9
+            || multipliers
+                .iter()
+                .any(|&(w, m)| !(w >= 0.0 && m >= 0.0 && m.is_finite()))
+        {
+            return Err(ModelError::Selection(format!(
+                "population shares and rate factors {multipliers:?}: shares must be >= 0 and \
+                 sum to 1, factors finite and >= 0"
+            )));
+        }
+        multipliers
+            .iter()
+            .map(|&(share, factor)| {
+                let rates = base.selection_rates().iter().map(|s| s * factor).collect();
+                Ok((share, BatchGrinding::new(rates, base.breakage().clone())?))
+            })
+            .collect::<Result<Vec<_>, ModelError>>()
+            .map(Self)
+    }
+}
+
+impl GrindingModel for MixtureGrinding {
+    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
+        let mut out = vec![vec![0.0; feed.len()]; times_min.len()];
+        for (share, system) in &self.0 {
+            for (o, w) in out.iter_mut().zip(system.solve(feed, times_min)?) {
+                o.iter_mut().zip(w).for_each(|(a, b)| *a += share * b);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Nodes of the gamma rule of [`gamma_rate_multipliers`].
+pub const GAMMA_RATE_NODES: usize = 8;
+
+/// A gamma distribution of rates within every class (docs/theory.md §6.2 (c)): rate
+/// multipliers of mean 1 and coefficient of variation `cv` [-] as `(share, factor)`
+/// pairs, the [`GAMMA_RATE_NODES`]-node Gaussian rule of the gamma density of shape
+/// `1 / cv^2` ([`crate::quadrature::gamma_rule`]; mean and variance kept exactly).
+///
+/// The charge is then that many populations, a discrete distribution with the gamma's
+/// first 15 moments: its top-class survival follows the gamma's Laplace transform
+/// `(1 + S t cv^2)^(-1 / cv^2)` to 3e-4 of the feed up to `S t = 3` at `cv = 0.8`, and
+/// departs from it by up to 1 % of the feed at `S t` of 10-30, where the survivors are
+/// the few slowest particles the rule lumps into its first node.
+pub fn gamma_rate_multipliers(cv: f64) -> Result<Vec<(f64, f64)>, ModelError> {
+    if !(cv > 0.0 && cv.is_finite()) {
+        return Err(ModelError::Selection(format!(
+            "coefficient of variation of the rates cv = {cv} must be > 0"
+        )));
+    }
+    crate::quadrature::gamma_rule(GAMMA_RATE_NODES, 1.0 / (cv * cv))
+        .map(|rule| rule.iter().map(|q| (q.weight, q.value)).collect())
+        .ok_or_else(|| ModelError::Selection(format!("no gamma rule for cv = {cv}")))
 }
 
 /// Surface breakage (chipping, abrasion): every class except the pan loses mass at rate
@@ -423,5 +535,60 @@ mod tests {
             between[0][pan] < w[0][pan] && (between[0].iter().sum::<f64>() - 1.0).abs() < 1e-12
         );
         assert!(ChippingGrinding::new(&m, &c, 0.05, 0.0).is_err());
+    }
+
+    #[test]
+    fn the_relaxing_clock_integrates_its_time_factor_and_gamma_rates_keep_the_mean() {
+        let (k, tau) = (0.4, 6.0);
+        let h = 1e-5;
+        for t in [0.5, 5.0, 30.0] {
+            let kappa = (relaxing_false_time_min(t + h, k, tau)
+                - relaxing_false_time_min(t - h, k, tau))
+                / (2.0 * h);
+            let expected = k + (1.0 - k) * (-t / tau).exp();
+            assert!((kappa - expected).abs() < 1e-8, "{kappa} vs {expected}");
+        }
+        assert_eq!(relaxing_false_time_min(0.0, k, tau), 0.0);
+        assert!((relaxing_false_time_min(7.0, 1.0, tau) - 7.0).abs() < 1e-15);
+        for cv in [0.05, 0.6, 1.5] {
+            let m = gamma_rate_multipliers(cv).unwrap();
+            let mean: f64 = m.iter().map(|(w, f)| w * f).sum();
+            let var: f64 = m.iter().map(|(w, f)| w * (f - 1.0).powi(2)).sum();
+            assert!((mean - 1.0).abs() < 1e-10, "cv {cv}: {mean}");
+            assert!((var.sqrt() - cv).abs() < 1e-8, "cv {cv}: {}", var.sqrt());
+        }
+        assert!(gamma_rate_multipliers(0.0).is_err());
+    }
+
+    /// A mixture of one population is D1; the top class of a gamma mixture decays as
+    /// the Laplace transform `(1 + S t cv^2)^(-1 / cv^2)` to the 8-node rule's accuracy
+    /// (see [`gamma_rate_multipliers`]; the test's `S t` reach 2.8).
+    #[test]
+    fn a_gamma_mixture_decays_its_top_class_as_the_laplace_transform() {
+        let (c, m) = base();
+        let mut feed = vec![0.0; c.n_classes()];
+        feed[0] = 1.0;
+        let times = [0.5, 1.0, 2.0];
+        let one = MixtureGrinding::scaled(&m, &[(1.0, 1.0)]).unwrap();
+        let d1 = m.solve(&feed, &times).unwrap();
+        for (a, b) in one.predict(&feed, &times).unwrap().iter().zip(&d1) {
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() < 1e-15);
+            }
+        }
+        let cv = 0.8;
+        let mix = MixtureGrinding::scaled(&m, &gamma_rate_multipliers(cv).unwrap()).unwrap();
+        let w = mix.predict(&feed, &times).unwrap();
+        let s1 = m.selection_rates()[0];
+        for (k, &t) in times.iter().enumerate() {
+            let exact = (1.0 + s1 * t * cv * cv).powf(-1.0 / (cv * cv));
+            assert!(
+                (w[k][0] - exact).abs() < 4e-4,
+                "t {t}: {} vs {exact}",
+                w[k][0]
+            );
+            assert!((w[k].iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+        assert!(MixtureGrinding::scaled(&m, &[(0.5, 1.0)]).is_err());
     }
 }

@@ -26,7 +26,9 @@
 use crate::error::SolveError;
 use crate::pbm::batch::BatchGrinding;
 use crate::pbm::breakage::{AustinBreakage, BreakageFunction};
-use crate::pbm::effects::{ChippingGrinding, FirstOrder, GrindingModel};
+use crate::pbm::effects::{
+    ChippingGrinding, FalseTimeGrinding, FirstOrder, GrindingModel, MixtureGrinding,
+};
 use crate::pbm::selection::AustinSelection;
 use crate::sizes::SizeClasses;
 use crate::synth::hidden::{Hidden, HiddenDraw, HiddenEffect, HiddenOre};
@@ -113,46 +115,6 @@ pub fn form_by_name(effect: &str, name: &str) -> Option<Form> {
         .find(|f| f.effect == effect && f.name == name)
 }
 
-/// D1 with every rate scaled by a common time factor: `exp(A theta(t)) w(0)` at the false
-/// times `theta(t)` (docs/theory.md §2.5).
-struct FalseTime {
-    system: BatchGrinding,
-    theta: Box<dyn Fn(f64) -> f64 + Send + Sync>,
-}
-
-impl GrindingModel for FalseTime {
-    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
-        let theta: Vec<f64> = times_min.iter().map(|&t| (self.theta)(t)).collect();
-        self.system.solve(feed, &theta)
-    }
-}
-
-/// A mixture of populations `(share, system)` ground side by side, each keeping its
-/// progeny (strength inherited).
-struct Mixture(Vec<(f64, BatchGrinding)>);
-
-impl GrindingModel for Mixture {
-    fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
-        let mut out = vec![vec![0.0; feed.len()]; times_min.len()];
-        for (share, system) in &self.0 {
-            for (o, w) in out.iter_mut().zip(system.solve(feed, times_min)?) {
-                o.iter_mut().zip(w).for_each(|(a, b)| *a += share * b);
-            }
-        }
-        Ok(out)
-    }
-}
-
-/// The base ore's system with its rates multiplied by `factor`.
-fn scaled(system: &BatchGrinding, factor: f64) -> Result<BatchGrinding, SolveError> {
-    let rates = system
-        .selection_rates()
-        .iter()
-        .map(|s| s * factor)
-        .collect();
-    Ok(BatchGrinding::new(rates, system.breakage().clone())?)
-}
-
 /// A per-parent D6 on `classes`: parent `j` uses `(phi_j, gamma_j, beta_j)`.
 fn per_parent_system(
     rates: Vec<f64>,
@@ -185,10 +147,7 @@ fn time_factor(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
     let ore = draw.ore(false);
     let system = ore.system(draw.classes())?;
     let c = draw.uniform(0.5, 2.0);
-    let model = FalseTime {
-        system,
-        theta: Box::new(move |t| 10.0 / c * (1.0 + c * t / 10.0).ln()),
-    };
+    let model = FalseTimeGrinding::new(system, move |t| 10.0 / c * (1.0 + c * t / 10.0).ln());
     Ok(ore_hiding(
         ore,
         Box::new(model),
@@ -196,41 +155,25 @@ fn time_factor(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
     ))
 }
 
-/// Five-point Gauss-Hermite rule for a standard normal: nodes and weights
-/// (probabilists' Hermite, weights summing to 1).
-const NODES: [f64; 5] = [
-    -2.856_970_013_872_806,
-    -1.355_626_179_974_266,
-    0.0,
-    1.355_626_179_974_266,
-    2.856_970_013_872_806,
-];
-/// The weights of [`NODES`].
-const WEIGHTS: [f64; 5] = [
-    0.011_257_411_327_720_69,
-    0.222_075_922_005_612_6,
-    0.533_333_333_333_333_3,
-    0.222_075_922_005_612_6,
-    0.011_257_411_327_720_69,
-];
+/// Nodes of the Gauss-Hermite rule of the log-normal strength form.
+const LOGNORMAL_NODES: usize = 5;
 
 fn lognormal_strength(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
     let ore = draw.ore(false);
     let system = ore.system(draw.classes())?;
     let sigma = draw.uniform(0.7, 1.2);
-    let mean: f64 = NODES
+    let rule = crate::quadrature::normal_rule(LOGNORMAL_NODES);
+    let mean: f64 = rule
         .iter()
-        .zip(WEIGHTS)
-        .map(|(z, w)| w * (sigma * z).exp())
+        .map(|q| q.weight * (sigma * q.value).exp())
         .sum();
-    let populations = NODES
+    let multipliers: Vec<(f64, f64)> = rule
         .iter()
-        .zip(WEIGHTS)
-        .map(|(z, w)| Ok((w, scaled(&system, (sigma * z).exp() / mean)?)))
-        .collect::<Result<Vec<_>, SolveError>>()?;
+        .map(|q| (q.weight, (sigma * q.value).exp() / mean))
+        .collect();
     Ok(ore_hiding(
         ore,
-        Box::new(Mixture(populations)),
+        Box::new(MixtureGrinding::scaled(&system, &multipliers)?),
         format!(
             "distribution = \"lognormal rate multipliers, 5 populations\"\nsigma_ln = {sigma:.6}\n"
         ),
@@ -409,13 +352,12 @@ mod tests {
         }
         // The five-node Gauss-Hermite rule integrates exp(sigma z) to exp(sigma^2 / 2)
         // within 1e-4 at sigma = 1.2, and its weights sum to 1.
-        let (nodes, weights) = (NODES, WEIGHTS);
-        assert!((weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let rule = crate::quadrature::normal_rule(LOGNORMAL_NODES);
+        assert!((rule.iter().map(|q| q.weight).sum::<f64>() - 1.0).abs() < 1e-12);
         let sigma: f64 = 1.2;
-        let m: f64 = nodes
+        let m: f64 = rule
             .iter()
-            .zip(weights)
-            .map(|(z, w)| w * (sigma * z).exp())
+            .map(|q| q.weight * (sigma * q.value).exp())
             .sum();
         assert!((m / (sigma * sigma / 2.0).exp() - 1.0).abs() < 1e-3, "{m}");
     }

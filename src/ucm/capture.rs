@@ -116,19 +116,6 @@ impl NipLimit {
     }
 }
 
-/// Nodes and weights of the 7-point Gauss-Hermite rule for a standard normal variable
-/// (`z = sqrt(2) x_k`, weights `w_k / sqrt(pi)`; physicists' nodes of Abramowitz &
-/// Stegun table 25.10).
-const HERMITE_7: [(f64, f64); 7] = [
-    (-2.651_961_356_835_233_4, 0.000_971_781_245_099_519_2),
-    (-1.673_551_628_767_471_4, 0.054_515_582_819_127_03),
-    (-0.816_287_882_858_964_7, 0.425_607_252_610_127_8),
-    (0.0, 0.810_264_617_556_807_3),
-    (0.816_287_882_858_964_7, 0.425_607_252_610_127_8),
-    (1.673_551_628_767_471_4, 0.054_515_582_819_127_03),
-    (2.651_961_356_835_233_4, 0.000_971_781_245_099_519_2),
-];
-
 /// The capture model of one ore in one mill (see the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Capture {
@@ -262,12 +249,9 @@ impl Capture {
             EnergySplit::Equal => vec![(1.0, 1.0)],
             EnergySplit::LogNormal { sigma: 0.0 } => vec![(1.0, 1.0)],
             EnergySplit::LogNormal { sigma } => {
-                let mut nodes: Vec<(f64, f64)> = HERMITE_7
+                let mut nodes: Vec<(f64, f64)> = crate::quadrature::normal_rule(7)
                     .iter()
-                    .map(|&(x, w)| {
-                        let z = std::f64::consts::SQRT_2 * x;
-                        (w / std::f64::consts::PI.sqrt(), (sigma * z).exp())
-                    })
+                    .map(|q| (q.weight, (sigma * q.value).exp()))
                     .collect();
                 // The rule's own mean of exp(sigma z) (exp(sigma^2 / 2) up to the
                 // quadrature error) scales the factors, so the energy is conserved exactly.

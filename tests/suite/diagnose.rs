@@ -834,12 +834,13 @@ mod heldout {
             .collect()
     }
 
-    /// Runs `seeds` held-out seeds of every source; returns the cases and the table.
-    fn confusion(seeds: u64) -> (Vec<Case>, String) {
+    /// Runs the `seeds` held-out seeds from `first` of every source; returns the cases
+    /// and the table.
+    fn confusion(first: u64, seeds: u64) -> (Vec<Case>, String) {
         let tmp = tempfile::tempdir().unwrap();
         let jobs: Vec<(Source, u64)> = sources()
             .into_iter()
-            .flat_map(|s| (1001..1001 + seeds).map(move |k| (s, k)))
+            .flat_map(|s| (first..first + seeds).map(move |k| (s, k)))
             .collect();
         let cases: Vec<Case> = jobs
             .par_iter()
@@ -930,7 +931,7 @@ mod heldout {
 
     #[test]
     fn held_out_seeds_and_other_forms_keep_the_invariants() {
-        let (cases, table) = confusion(3);
+        let (cases, table) = confusion(1001, 3);
         println!("{table}");
         invariants(&cases, &table);
     }
@@ -938,7 +939,9 @@ mod heldout {
     #[test]
     #[ignore = "the 20-seed confusion matrix of docs/diagnose.md: about 8 minutes on 2 cores"]
     fn heldout_confusion_matrix() {
-        let (cases, table) = confusion(20);
+        // Seeds 2001-2020: 1001-1020 were looked at while the time-factor and gamma forms
+        // and the 3 % noise rule were added, so they are no longer held out.
+        let (cases, table) = confusion(2001, 20);
         println!("{table}");
         invariants(&cases, &table);
     }
