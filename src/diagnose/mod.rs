@@ -195,9 +195,13 @@ pub struct Diagnosis {
 }
 
 /// Residual variance of the final model over the noise variance above which (with a
-/// failed noise test) a misfit is reported as left unexplained: 2.25, an RMSE of 1.5 x
-/// the noise, the issue's own yardstick of a closed gap.
-pub const UNEXPLAINED_VARIANCE_RATIO: f64 = 2.25;
+/// failed noise test) a misfit is reported as left unexplained: 1.5. The noise is
+/// estimated from the data and a misfit inflates the estimate, so the ratio to it is
+/// kind: two log-normal strength cases fitted by a gamma distribution and a time factor
+/// left 1.78 and 1.68 x the noise made in passing RMSE at variance ratios of 2.24 and
+/// 1.71 to their estimates (3.78 % and 2.92 % against 2.5 % made). A right model leaves
+/// at most 1.27 over the calibration runs.
+pub const UNEXPLAINED_VARIANCE_RATIO: f64 = 1.5;
 
 /// RMSE of cumulative % passing of the final model over the RMSE the noise alone would
 /// leave ([`Disagreement::passing_rmse_ratio`]) above which (with a failed noise test) a

@@ -93,7 +93,15 @@ impl Default for Settings {
             min_gain: 0.10,
             min_change_pct: 100.0 * crate::fit::data::NO_BREAKAGE_PASSING_CHANGE,
             max_effects: 2,
-            lm: LmSettings::default(),
+            // A start still crawling along a valley after 40 (p + 1) evaluations keeps
+            // its end point and is ranked with the others: on the 4-test coarse-factor
+            // cases the starts that ran to `grindkin fit`'s 200 (p + 1) (up to 9,600
+            // evaluations, most of a candidate's time) ended no better than a converged
+            // start, and the cases' findings and RMSE are the same.
+            lm: LmSettings {
+                patience: 40,
+                ..LmSettings::default()
+            },
             parallel: true,
         }
     }
@@ -595,7 +603,15 @@ pub fn extend_ore<'a>(
             .collect(),
     )
     .map_err(DiagnoseError::Fit)?;
-    fit_candidate(extended, data, layout, &starts, settings).map(Some)
+    // A candidate without new parameters to spread (the free-form rates, own D6 per feed
+    // class) gets the same start several times over: fit each once.
+    let mut unique: Vec<Vec<f64>> = Vec::with_capacity(starts.len());
+    for s in starts {
+        if !unique.contains(&s) {
+            unique.push(s);
+        }
+    }
+    fit_candidate(extended, data, layout, &unique, settings).map(Some)
 }
 
 /// The refit of `blend_interaction`: both interaction laws of [`crate::blend`] fitted to

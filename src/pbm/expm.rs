@@ -153,14 +153,19 @@ pub fn lower_triangular_product(x: &[f64], y: &[f64], n: usize, c: &mut [f64]) {
 pub const TAYLOR_DEGREE: usize = 14;
 
 /// `exp(A t)` of the row-major lower-triangular `n x n` matrix `a` into `out`, by scaling
-/// and squaring: `M = A t / 2^s` with `||M||_inf <= 1/2`, Horner's rule for its Taylor
-/// polynomial of degree [`TAYLOR_DEGREE`], then `s` squarings. Products of
-/// lower-triangular matrices stay lower triangular (n^3/6 multiplications each) and
-/// nothing is allocated beyond `scratch`; for the batch system matrices of D1 this is
-/// an order of magnitude faster than a general Pade exponential, and agrees with it to
-/// 1e-13 for rates up to 80 1/min over 30 min (tested). The diagonal, `exp(a_ii t)`, is
-/// recomputed exactly after every squaring; in that stiffest case it is then closer to
-/// the exact value than nalgebra's Pade result (1e-17 against 1.5e-14 off).
+/// and squaring: `M = A t / 2^s` with `||M||_inf <= 1/2`, its Taylor polynomial of degree
+/// [`TAYLOR_DEGREE`] by the Paterson-Stockmeyer scheme (the powers `M^2, M^3, M^4`, then
+/// Horner's rule in `M^4` over blocks of four terms: 6 matrix products instead of
+/// Horner's 14), then `s` squarings. Products of lower-triangular matrices stay lower
+/// triangular (n^3/6 multiplications each) and nothing is allocated beyond `scratch`; for
+/// the batch system matrices of D1 this is an order of magnitude faster than a general
+/// Pade exponential, and agrees with it to 1e-13 for rates up to 80 1/min over 30 min
+/// (tested). The diagonal, `exp(a_ii t)`, is recomputed exactly after every squaring; in
+/// that stiffest case it is then closer to the exact value than nalgebra's Pade result
+/// (1e-17 against 1.5e-14 off).
+///
+/// Paterson, M.S., Stockmeyer, L.J. (1973). On the number of nonscalar multiplications
+/// necessary to evaluate polynomials. SIAM Journal on Computing 2, 60-66.
 pub fn lower_triangular_exponential(
     a: &[f64],
     n: usize,
@@ -178,25 +183,52 @@ pub fn lower_triangular_exponential(
         0
     };
     let scale = t / 2f64.powi(squarings);
-    scratch.resize(2 * n * n, 0.0);
-    let (m, tmp) = scratch.split_at_mut(n * n);
-    for (mi, ai) in m.iter_mut().zip(a) {
+    let nn = n * n;
+    scratch.resize(5 * nn, 0.0);
+    let (powers, tmp) = scratch.split_at_mut(4 * nn);
+    // powers = [M, M^2, M^3, M^4].
+    for (mi, ai) in powers[..nn].iter_mut().zip(a) {
         *mi = ai * scale;
     }
-    // Horner: P = I + M P / k for k = degree .. 1.
-    out.fill(0.0);
-    for i in 0..n {
-        out[i * n + i] = 1.0;
+    {
+        let (m1, rest) = powers.split_at_mut(nn);
+        let (m2, rest) = rest.split_at_mut(nn);
+        let (m3, m4) = rest.split_at_mut(nn);
+        lower_triangular_product(m1, m1, n, m2);
+        lower_triangular_product(m2, m1, n, m3);
+        lower_triangular_product(m2, m2, n, m4);
     }
-    for k in (1..=TAYLOR_DEGREE).rev() {
-        lower_triangular_product(m, out, n, tmp);
-        let inv = 1.0 / k as f64;
-        for (o, v) in out.iter_mut().zip(tmp.iter()) {
-            *o = v * inv;
+    // Taylor coefficients 1/k!, k = 0..=TAYLOR_DEGREE.
+    let mut coefficients = [0.0; TAYLOR_DEGREE + 1];
+    coefficients[0] = 1.0;
+    for k in 1..=TAYLOR_DEGREE {
+        coefficients[k] = coefficients[k - 1] / k as f64;
+    }
+    // Block q: B_q = sum_{r=0}^{3} c_{4q+r} M^r (M^0 = I), added into `target`.
+    let add_block = |q: usize, powers: &[f64], target: &mut [f64]| {
+        for r in 1..4 {
+            let k = 4 * q + r;
+            if k > TAYLOR_DEGREE {
+                break;
+            }
+            let c = coefficients[k];
+            for (t, m) in target.iter_mut().zip(&powers[(r - 1) * nn..r * nn]) {
+                *t += c * m;
+            }
         }
-        for i in 0..n {
-            out[i * n + i] += 1.0;
+        if 4 * q <= TAYLOR_DEGREE {
+            for i in 0..n {
+                target[i * n + i] += coefficients[4 * q];
+            }
         }
+    };
+    let blocks = TAYLOR_DEGREE / 4;
+    out.fill(0.0);
+    add_block(blocks, powers, out);
+    for q in (0..blocks).rev() {
+        lower_triangular_product(&powers[3 * nn..], out, n, tmp);
+        out.copy_from_slice(tmp);
+        add_block(q, powers, out);
     }
     // Squarings, each followed by the exact diagonal of exp(A t 2^(j - s)) (the
     // exponentials of the diagonal of A): squaring doubles the relative round-off of the
