@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 /// strictly lower layer (peers in one layer do not import each other). Keep in step with
 /// DEVELOPERS.md.
 const LAYERS: &[&[&str]] = &[
-    &["error", "stats"],
+    &["error", "stats", "quadrature"],
     &["sizes"],
     &["pbm"],
     &["io"],
