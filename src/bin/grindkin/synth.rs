@@ -31,9 +31,10 @@ pub struct SynthArgs {
     /// Random seed (defaults to the seed of the bundled data).
     #[arg(long)]
     seed: Option<u64>,
-    /// For `hidden`: the effect to hide (none, fines_cushioning, strength_distribution,
+    /// For `hidden`: the effect to hide, `none` or any candidate of `grindkin diagnose`
+    /// (fines_cushioning, rate_relaxation, strength_distribution, rate_distribution,
     /// non_normalizable_breakage, coarse_abnormal_breakage, chipping, blend_interaction,
-    /// selection_shape; with --form also per_parent_breakage).
+    /// selection_shape, per_parent_breakage).
     #[arg(long)]
     effect: Option<String>,
     /// For `hidden`: hide the effect in an independent formulation instead of the
