@@ -9,7 +9,8 @@
 //! the squared first components of its eigenvectors), so one function serves every
 //! order and, for the gamma rule, every shape a fit asks for.
 //!
-//! - [`normal_rule`]: a standard normal variable (probabilists' Gauss-Hermite);
+//! - [`normal_rule`]: a standard normal variable (probabilists' Gauss-Hermite), and
+//!   [`lognormal_rule`] the log-normal multiplier of mean 1 it gives;
 //! - [`gamma_rule`]: a gamma variable of mean 1 and shape `k` (generalised
 //!   Gauss-Laguerre, `alpha = k - 1`), coefficient of variation `1 / sqrt(k)`.
 //!
@@ -65,6 +66,23 @@ pub fn normal_rule(n: usize) -> Vec<Node> {
     let n = n.max(1);
     let off: Vec<f64> = (1..n).map(|k| (k as f64).sqrt()).collect();
     golub_welsch(&vec![0.0; n], &off)
+}
+
+/// The `n`-node rule of a log-normal multiplier `exp(sigma z)` [-] scaled to mean 1: the
+/// normal rule's nodes `z` mapped, each value divided by the rule's own mean of
+/// `exp(sigma z)` (`exp(sigma^2 / 2)` up to the quadrature error), so the weighted mean
+/// of the values is 1 to round-off. Weights as [`normal_rule`]'s.
+pub fn lognormal_rule(n: usize, sigma: f64) -> Vec<Node> {
+    let mut nodes: Vec<Node> = normal_rule(n)
+        .iter()
+        .map(|q| Node {
+            value: (sigma * q.value).exp(),
+            weight: q.weight,
+        })
+        .collect();
+    let mean: f64 = nodes.iter().map(|q| q.weight * q.value).sum();
+    nodes.iter_mut().for_each(|q| q.value /= mean);
+    nodes
 }
 
 /// The `n`-node Gaussian rule of a gamma variable of mean 1 and shape `shape` (> 0),
@@ -135,6 +153,21 @@ mod tests {
         let rule = normal_rule(12);
         let mean: f64 = rule.iter().map(|q| q.weight * q.value.exp()).sum();
         assert!((mean - 0.5f64.exp()).abs() < 1e-6, "{mean}");
+    }
+
+    #[test]
+    fn the_lognormal_rule_has_mean_one_and_the_normal_rules_weights() {
+        let (n, sigma) = (5, 1.2);
+        let rule = lognormal_rule(n, sigma);
+        let normal = normal_rule(n);
+        let mean: f64 = rule.iter().map(|q| q.weight * q.value).sum();
+        assert!((mean - 1.0).abs() < 1e-14, "{mean}");
+        for (q, z) in rule.iter().zip(&normal) {
+            assert_eq!(q.weight, z.weight);
+            // Ratios of values are those of exp(sigma z).
+            let ratio = q.value / rule[n / 2].value;
+            assert!((ratio - (sigma * z.value).exp()).abs() < 1e-12 * ratio.max(1.0));
+        }
     }
 
     /// Abramowitz & Stegun table 25.9 (Laguerre, alpha = 0, n = 4): the shape-1 rule.

@@ -182,6 +182,21 @@ pub fn family_of(id: &'static str) -> &'static str {
     effect_by_identifier(id).map_or(id, |e| e.family())
 }
 
+/// Splits every population of `populations` into one per `(share, factor)` of
+/// `multipliers`: its mass share times `share`, its rates times `factor` (a strength
+/// distribution within every class, progeny inheriting their parent's part).
+fn split_populations(populations: &mut Vec<Population>, multipliers: &[(f64, f64)]) {
+    let old = std::mem::take(populations);
+    for p in old {
+        for &(share, factor) in multipliers {
+            populations.push(Population {
+                share: p.share * share,
+                rate_factor: p.rate_factor * factor,
+            });
+        }
+    }
+}
+
 /// `fines_cushioning`: accumulating fines absorb impact energy and slow every rate,
 /// `S_i(t) = S_i / (1 + c F(t))` with `F` the fraction passing the finest sieve (the pan).
 /// The finest sieve is the natural fines measure of a sieve series; with the 0.075 mm
@@ -367,17 +382,7 @@ impl Kinetics for StrengthDistribution {
             )));
         }
         let strong = 1.0 / (f * rho + 1.0 - f);
-        let old = std::mem::take(populations);
-        for p in old {
-            populations.push(Population {
-                share: p.share * f,
-                rate_factor: p.rate_factor * strong * rho,
-            });
-            populations.push(Population {
-                share: p.share * (1.0 - f),
-                rate_factor: p.rate_factor * strong,
-            });
-        }
+        split_populations(populations, &[(f, strong * rho), (1.0 - f, strong)]);
         Ok(())
     }
 }
@@ -454,16 +459,7 @@ impl Kinetics for RateDistribution {
         values: &[f64],
         populations: &mut Vec<Population>,
     ) -> Result<(), ModelError> {
-        let multipliers = gamma_rate_multipliers(values[0])?;
-        let old = std::mem::take(populations);
-        for p in old {
-            for &(share, factor) in &multipliers {
-                populations.push(Population {
-                    share: p.share * share,
-                    rate_factor: p.rate_factor * factor,
-                });
-            }
-        }
+        split_populations(populations, &gamma_rate_multipliers(values[0])?);
         Ok(())
     }
 }

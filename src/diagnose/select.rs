@@ -554,8 +554,10 @@ pub fn extend_ore<'a>(
         }
         starts.push(v);
     }
-    for s in spread_layout.spread_starts(settings.extension_starts, 0) {
-        starts.push(s);
+    // (None to spread for the free-form rates and own D6 per feed class, which start at
+    // the nested point: a spread of no parameter would be the same start again.)
+    if spread_layout.n_free() > 0 {
+        starts.extend(spread_layout.spread_starts(settings.extension_starts, 0));
     }
     // Every parameter spread: the current optimum may sit in a corner the extension does
     // not want (e.g. a baseline D6 with phi at 1 and gamma = beta, compromising with a
@@ -603,15 +605,7 @@ pub fn extend_ore<'a>(
             .collect(),
     )
     .map_err(DiagnoseError::Fit)?;
-    // A candidate without new parameters to spread (the free-form rates, own D6 per feed
-    // class) gets the same start several times over: fit each once.
-    let mut unique: Vec<Vec<f64>> = Vec::with_capacity(starts.len());
-    for s in starts {
-        if !unique.contains(&s) {
-            unique.push(s);
-        }
-    }
-    fit_candidate(extended, data, layout, &unique, settings).map(Some)
+    fit_candidate(extended, data, layout, &starts, settings).map(Some)
 }
 
 /// The refit of `blend_interaction`: both interaction laws of [`crate::blend`] fitted to

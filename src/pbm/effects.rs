@@ -133,8 +133,7 @@ impl GrindingModel for CushionedGrinding {
 /// two slopes.
 #[derive(Debug, Clone)]
 pub struct TwoStrengthGrinding {
-    weak: BatchGrinding,
-    strong: BatchGrinding,
+    populations: MixtureGrinding,
     /// Share of weak particles [-], in (0, 1).
     pub weak_fraction: f64,
     /// Ratio of weak to strong rates [-], >= 1.
@@ -159,15 +158,15 @@ impl TwoStrengthGrinding {
             )));
         }
         let strong_factor = 1.0 / (weak_fraction * rate_ratio + 1.0 - weak_fraction);
-        let scaled = |m: f64| {
-            BatchGrinding::new(
-                base.selection_rates().iter().map(|s| s * m).collect(),
-                base.breakage().clone(),
-            )
-        };
+        let populations = MixtureGrinding::scaled(
+            base,
+            &[
+                (weak_fraction, strong_factor * rate_ratio),
+                (1.0 - weak_fraction, strong_factor),
+            ],
+        )?;
         Ok(Self {
-            weak: scaled(strong_factor * rate_ratio)?,
-            strong: scaled(strong_factor)?,
+            populations,
             weak_fraction,
             rate_ratio,
         })
@@ -176,19 +175,7 @@ impl TwoStrengthGrinding {
 
 impl GrindingModel for TwoStrengthGrinding {
     fn predict(&self, feed: &[f64], times_min: &[f64]) -> Result<Vec<Vec<f64>>, SolveError> {
-        let weak = self.weak.solve(feed, times_min)?;
-        let strong = self.strong.solve(feed, times_min)?;
-        let f = self.weak_fraction;
-        Ok(weak
-            .iter()
-            .zip(&strong)
-            .map(|(a, b)| {
-                a.iter()
-                    .zip(b)
-                    .map(|(x, y)| f * x + (1.0 - f) * y)
-                    .collect()
-            })
-            .collect())
+        self.populations.predict(feed, times_min)
     }
 }
 

@@ -162,14 +162,9 @@ fn lognormal_strength(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
     let ore = draw.ore(false);
     let system = ore.system(draw.classes())?;
     let sigma = draw.uniform(0.7, 1.2);
-    let rule = crate::quadrature::normal_rule(LOGNORMAL_NODES);
-    let mean: f64 = rule
+    let multipliers: Vec<(f64, f64)> = crate::quadrature::lognormal_rule(LOGNORMAL_NODES, sigma)
         .iter()
-        .map(|q| q.weight * (sigma * q.value).exp())
-        .sum();
-    let multipliers: Vec<(f64, f64)> = rule
-        .iter()
-        .map(|q| (q.weight, (sigma * q.value).exp() / mean))
+        .map(|q| (q.weight, q.value))
         .collect();
     Ok(ore_hiding(
         ore,

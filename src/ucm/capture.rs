@@ -249,17 +249,12 @@ impl Capture {
             EnergySplit::Equal => vec![(1.0, 1.0)],
             EnergySplit::LogNormal { sigma: 0.0 } => vec![(1.0, 1.0)],
             EnergySplit::LogNormal { sigma } => {
-                let mut nodes: Vec<(f64, f64)> = crate::quadrature::normal_rule(7)
+                // Scaled by the rule's own mean of exp(sigma z), so the energy is
+                // conserved exactly.
+                crate::quadrature::lognormal_rule(7, sigma)
                     .iter()
-                    .map(|q| (q.weight, (sigma * q.value).exp()))
-                    .collect();
-                // The rule's own mean of exp(sigma z) (exp(sigma^2 / 2) up to the
-                // quadrature error) scales the factors, so the energy is conserved exactly.
-                let mean: f64 = nodes.iter().map(|(w, f)| w * f).sum();
-                for n in &mut nodes {
-                    n.1 /= mean;
-                }
-                nodes
+                    .map(|q| (q.weight, q.value))
+                    .collect()
             }
         }
     }
