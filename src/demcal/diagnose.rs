@@ -29,14 +29,18 @@
 //!      own charge, interpolated;
 //!    - `friction_ball_ball`, `friction_ball_wall`, `rolling_ball_ball`,
 //!      `rolling_ball_wall`: a contact coefficient off: runs at the value x/ f and x f
-//!      (f = 2 for rolling, 1.5 for friction) from the baseline's settled charge,
+//!      (f = 3 for rolling, 1.5 for friction) from the baseline's settled charge,
 //!      interpolated on log scale;
 //!    - `periodic_slice` (the case has end walls) or `end_walls` (it is a slice): the
 //!      other boundary: one run per condition.
 //!
 //!    Interpolated candidates are fitted on a fine grid of their coordinate (up to two
-//!    steps beyond the runs), their 95 % interval from the profile of chi^2; the best
-//!    of them is then run at its fitted value ("verified") and scored on those runs.
+//!    steps beyond the runs), their 95 % interval from the profile of chi^2, each
+//!    value weighed with the noise of one direct run (the interpolant's own variance
+//!    grows away from the runs, and weighing with it would favour the far ends of the
+//!    grid, where a value is least known). Every one of them whose score could still
+//!    win is then run at its fitted value ("verified") and scored on those runs, so the
+//!    effect named always rests on direct runs.
 //! 4. **Choice.** The best-scoring candidate is accepted if the baseline fails the noise
 //!    test and its score beats the baseline's by [`MIN_SCORE_GAIN`]; then the no-run
 //!    candidates (drive-train loss, camera angles) are tried on top of it the same way.
@@ -59,15 +63,22 @@ pub const NOISE_LEVEL: f64 = 0.01;
 /// A candidate must lower the score chi^2 + 2k by at least this to be accepted (strong
 /// evidence on the scale of the AIC).
 pub const MIN_SCORE_GAIN: f64 = 10.0;
+/// Candidates whose score is within this of the accepted one's are named with it as
+/// indistinguishable on these measurements: the score of a candidate at its true value
+/// fluctuates with the noise by about sqrt(2 n) (3.5 for six values), so a lead of less
+/// than this is not evidence (Burnham and Anderson's AIC scale: within 2 both are well
+/// supported, 4-7 the second considerably less).
+pub const AMBIGUITY_MARGIN: f64 = 4.0;
 /// Relative step of the speed and diameter candidates' runs.
 pub const GEOMETRY_STEP: f64 = 0.03;
 /// Interpolated candidates are fitted up to this many steps from the baseline.
 pub const MAX_STEPS: f64 = 2.0;
 /// Degrees of freedom of the scatter the default baseline replicates aim at (seeds per
-/// condition = 1 + this / conditions, at least 2).
-pub const MIN_SCATTER_DOF: usize = 4;
-/// At most this many interpolated candidates are verified by direct runs.
-pub const MAX_VERIFIED: usize = 3;
+/// condition = 1 + this / conditions, at least 2). The noise test compares chi^2 / n
+/// with F(n, dof): with 4 dof its 1 % point is 15 times the noise variance for six
+/// values, with 9 dof 5.8 times, so fewer than 8 leaves effects of 2-3 noise sd per
+/// value undetected.
+pub const MIN_SCATTER_DOF: usize = 8;
 
 /// A candidate effect.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -161,7 +172,7 @@ impl Candidate {
                 "two runs per condition at diameter x (1 -+ 3 %), each settled anew, interpolated; verified by a run at the fitted diameter"
             }
             Candidate::Contact(_) => {
-                "two runs per condition at the coefficient / f and x f (f = 2 rolling, 1.5 friction) from the baseline's settled charge, interpolated on log scale; verified by a run at the fitted value"
+                "two runs per condition at the coefficient / f and x f (f = 3 rolling, 1.5 friction) from the baseline's settled charge, interpolated on log scale; verified by a run at the fitted value"
             }
             Candidate::Boundary => "one run per condition with the other boundary",
         }
@@ -246,6 +257,8 @@ struct Model {
     camera: bool,
     /// T0 [N m] and c [N m s].
     loss: (f64, f64),
+    /// An interpolated candidate's runs and fit (until verified).
+    interpolation: Option<Interpolation>,
 }
 
 /// One candidate as fitted.
@@ -297,6 +310,10 @@ pub struct FoundEffect {
     pub shoulder_rms_after_deg: Option<f64>,
     /// Stage (1: first).
     pub stage: usize,
+    /// Other candidates that explain the measurements about as well (score within
+    /// [`AMBIGUITY_MARGIN`]): the measurements cannot tell them apart, and a condition
+    /// where they differ (another filling or speed) would.
+    pub indistinguishable_from: Vec<String>,
 }
 
 /// Measured, baseline and final values of one row.
@@ -509,7 +526,7 @@ pub fn diagnose(
     let mut current = baseline.clone();
     let mut current_score = baseline_chi2;
     work.observer.stage("candidates");
-    let mut first = evaluate_all(&mut work, &baseline, current_score)?;
+    let mut first = evaluate_all(&mut work, &baseline)?;
     let best = first
         .iter()
         .enumerate()
@@ -522,7 +539,7 @@ pub fn diagnose(
     }
     if let Some(i) = best.filter(|&i| first[i].0.accepted) {
         let (r, m) = first[i].clone();
-        effects.push(found(&work, &r, &current, &m, 1));
+        effects.push(found(&work, &r, &current, &m, 1, &first));
         current = m;
         current_score = r.score;
         chosen = Candidate::by_id(&first[i].0.effect);
@@ -541,7 +558,7 @@ pub fn diagnose(
         }
         if let Some(i) = best2.filter(|&i| second[i].0.accepted) {
             let (r, m) = second[i].clone();
-            effects.push(found(&work, &r, &current, &m, 2));
+            effects.push(found(&work, &r, &current, &m, 2, &second));
             current = m;
         }
         candidates.extend(second.into_iter().map(|(r, _)| r));
@@ -610,6 +627,7 @@ fn found(
     before: &Model,
     after: &Model,
     stage: usize,
+    rivals: &[(CandidateResult, Model)],
 ) -> FoundEffect {
     let (b, bs) = work.rms(before);
     let (a, as_) = work.rms(after);
@@ -622,7 +640,22 @@ fn found(
         shoulder_rms_before_deg: bs,
         shoulder_rms_after_deg: as_,
         stage,
+        indistinguishable_from: rivals
+            .iter()
+            .map(|(c, _)| c)
+            .filter(|c| !c.verdict.starts_with("not applicable"))
+            .filter(|c| !same_effect(&c.effect, &r.effect))
+            .filter(|c| c.score - r.score < AMBIGUITY_MARGIN)
+            .map(|c| c.effect.clone())
+            .collect(),
     }
+}
+
+/// Whether candidates `a` and `b` are one effect (the speed-dependent loss contains the
+/// constant one).
+fn same_effect(a: &str, b: &str) -> bool {
+    let loss = |x: &str| x == "drive_train_loss" || x == "speed_dependent_loss";
+    a == b || (loss(a) && loss(b))
 }
 
 /// The baseline runs, their scatter and the baseline model.
@@ -657,6 +690,7 @@ fn baseline(work: &mut Work) -> Result<Model, CalError> {
         variance_factor: vec![1.0 / reps; work.conditions.len()],
         camera: false,
         loss: (0.0, 0.0),
+        interpolation: None,
     })
 }
 
@@ -664,7 +698,6 @@ fn baseline(work: &mut Work) -> Result<Model, CalError> {
 fn evaluate_all(
     work: &mut Work,
     baseline: &Model,
-    baseline_chi2: f64,
 ) -> Result<Vec<(CandidateResult, Model)>, CalError> {
     let mut out = Vec::new();
     for &c in &work.setup.candidates.clone() {
@@ -677,7 +710,7 @@ fn evaluate_all(
         };
         out.push(r);
     }
-    verify_best(work, &mut out, baseline_chi2)?;
+    verify_best(work, &mut out)?;
     Ok(out)
 }
 
@@ -980,7 +1013,10 @@ fn axis(work: &Work, c: Candidate) -> Result<Axis, String> {
         }
         Candidate::Contact(k) => {
             let v0 = case.number("contact", k.key()).ok_or("no such coefficient")?;
-            let f: f64 = if k.logarithmic() { 2.0 } else { 1.5 };
+            // rolling resistances are known to within a factor of ten at best (the
+            // thesis prints 0.01 and 0.02 swapped; users try 0.01 to 0.1): +- 2 steps of
+            // a factor 3 spans 1/9 to 9 times the case's value
+            let f: f64 = if k.logarithmic() { 3.0 } else { 1.5 };
             let value = move |u: f64| if v0 > 0.0 { v0 * f.powf(u) } else { (u.max(0.0)) * 0.01 };
             Ok(Axis {
                 name: k.key(),
@@ -994,69 +1030,106 @@ fn axis(work: &Work, c: Candidate) -> Result<Axis, String> {
     }
 }
 
-/// Lagrange basis at u of the nodes -1, 0, 1.
-fn lagrange(u: f64) -> [f64; 3] {
-    [u * (u - 1.0) / 2.0, 1.0 - u * u, u * (u + 1.0) / 2.0]
-}
-
-fn interpolate(nodes: &[Option<f64>; 3], l: &[f64; 3]) -> Option<f64> {
-    Some(l[0] * nodes[0]? + l[1] * nodes[1]? + l[2] * nodes[2]?)
-}
-
-/// The model at coordinate `u` from the condition values at u = -1, 0, 1.
-fn model_at(
-    base: &Model,
-    lo: &[ConditionValues],
-    hi: &[ConditionValues],
+/// An interpolated candidate's fit before it is verified.
+#[derive(Debug, Clone, PartialEq)]
+struct Interpolation {
+    /// The runs it interpolates.
+    nodes: Nodes,
+    /// The fitted coordinate.
     u: f64,
-    reps: f64,
-) -> Model {
-    let l = lagrange(u);
-    let mut m = base.clone();
-    for c in 0..base.values.len() {
-        let (a, b, z) = (&lo[c], &base.values[c], &hi[c]);
-        let pick =
-            |f: &dyn Fn(&ConditionValues) -> Option<f64>| interpolate(&[f(a), f(b), f(z)], &l);
-        m.values[c] = ConditionValues {
-            power_w: pick(&|v| Some(v.power_w)).unwrap_or(f64::NAN),
-            bulk: [pick(&|v| v.bulk[0]), pick(&|v| v.bulk[1])],
-            end_wall: [pick(&|v| v.end_wall[0]), pick(&|v| v.end_wall[1])],
-            omega_rad_s: a.omega_rad_s + (z.omega_rad_s - a.omega_rad_s) * (u + 1.0) / 2.0,
-            runs: 0,
-        };
-        m.variance_factor[c] = l[0] * l[0] + l[1] * l[1] / reps + l[2] * l[2];
-    }
-    m
+    /// Its score with the interpolation's own variance in the noise: what a direct run
+    /// could score if the interpolation erred by its typical amount in its favour.
+    optimistic_score: f64,
 }
 
-/// An interpolated candidate: runs at u = -1 and 1, the fit on a grid of u.
-fn interpolated_candidate(
-    work: &mut Work,
-    c: Candidate,
-    base: &Model,
-) -> Result<(CandidateResult, Model), CalError> {
-    let axis = match axis(work, c) {
-        Ok(a) => a,
-        Err(e) => return Ok(not_applicable(work, c, base, e)),
-    };
-    let mut nodes = Vec::new();
-    for u in [-1.0, 1.0] {
-        match work.run_variant(c.id(work.periodic), axis.variant.as_ref(), u, 0)? {
-            Ok(r) => nodes.push(
-                r.iter()
-                    .map(|x| ConditionValues::of(std::slice::from_ref(x)))
-                    .collect::<Vec<_>>(),
-            ),
-            Err(e) => return Ok(not_applicable(work, c, base, e)),
-        }
+/// An interpolated candidate's direct runs: the condition values at three coordinates.
+#[derive(Debug, Clone, PartialEq)]
+struct Nodes {
+    /// The coordinates.
+    u: [f64; 3],
+    /// The condition values at each.
+    values: [Vec<ConditionValues>; 3],
+    /// Runs averaged in each.
+    runs: [f64; 3],
+}
+
+impl Nodes {
+    /// Lagrange weights of the three nodes at `u`.
+    fn weights(&self, u: f64) -> [f64; 3] {
+        let [a, b, c] = self.u;
+        [
+            (u - b) * (u - c) / ((a - b) * (a - c)),
+            (u - a) * (u - c) / ((b - a) * (b - c)),
+            (u - a) * (u - b) / ((c - a) * (c - b)),
+        ]
     }
-    let reps = work.replicates as f64;
-    let grid: Vec<f64> = (0..=400)
+
+    /// Variance of the interpolated value at `u` relative to one run's.
+    fn variance_factor(&self, u: f64) -> f64 {
+        let l = self.weights(u);
+        (0..3).map(|j| l[j] * l[j] / self.runs[j]).sum()
+    }
+
+    /// The model at coordinate `u`: each value the quadratic through the three nodes,
+    /// with the noise of one direct run (the run that verifies it).
+    fn model_at(&self, base: &Model, u: f64) -> Model {
+        let l = self.weights(u);
+        let mut m = base.clone();
+        for k in 0..base.values.len() {
+            let v = [&self.values[0][k], &self.values[1][k], &self.values[2][k]];
+            let pick = |f: &dyn Fn(&ConditionValues) -> Option<f64>| {
+                Some(l[0] * f(v[0])? + l[1] * f(v[1])? + l[2] * f(v[2])?)
+            };
+            m.values[k] = ConditionValues {
+                power_w: pick(&|x| Some(x.power_w)).unwrap_or(f64::NAN),
+                bulk: [pick(&|x| x.bulk[0]), pick(&|x| x.bulk[1])],
+                end_wall: [pick(&|x| x.end_wall[0]), pick(&|x| x.end_wall[1])],
+                omega_rad_s: pick(&|x| Some(x.omega_rad_s)).unwrap_or(f64::NAN),
+                runs: 0,
+            };
+            m.variance_factor[k] = 1.0;
+        }
+        m
+    }
+
+    /// The three of these nodes and the new one at `u` (values `values`) nearest `u`.
+    fn around(&self, u: f64, values: Vec<ConditionValues>) -> Nodes {
+        let mut all: Vec<(f64, Vec<ConditionValues>, f64)> = (0..3)
+            .map(|j| (self.u[j], self.values[j].clone(), self.runs[j]))
+            .filter(|(x, _, _)| (x - u).abs() > 1e-6)
+            .collect();
+        all.sort_by(|p, q| (p.0 - u).abs().total_cmp(&(q.0 - u).abs()));
+        all.truncate(2);
+        all.push((u, values, 1.0));
+        all.sort_by(|p, q| p.0.total_cmp(&q.0));
+        let mut nodes = Nodes {
+            u: [0.0; 3],
+            values: [Vec::new(), Vec::new(), Vec::new()],
+            runs: [1.0; 3],
+        };
+        for (j, (x, v, n)) in all.into_iter().enumerate() {
+            nodes.u[j] = x;
+            nodes.values[j] = v;
+            nodes.runs[j] = n;
+        }
+        nodes
+    }
+}
+
+/// The coordinates of the fitting grid: [`MAX_STEPS`] steps either side in 1/100 steps.
+fn grid() -> Vec<f64> {
+    (0..=400)
         .map(|i| -MAX_STEPS + 2.0 * MAX_STEPS * i as f64 / 400.0)
-        .collect();
+        .collect()
+}
+
+/// The fit of an interpolated candidate on [`grid`] through `nodes`: its coordinate,
+/// the parameter with its profile intervals, and the model there.
+fn grid_fit(work: &Work, axis: &Axis, base: &Model, nodes: &Nodes) -> (f64, Estimate, Model) {
+    let grid = grid();
     let chi: Vec<f64> = grid
         .iter()
-        .map(|&u| work.chi2(&model_at(base, &nodes[0], &nodes[1], u, reps)))
+        .map(|&u| work.chi2(&nodes.model_at(base, u)))
         .collect();
     let (ibest, &best) = chi
         .iter()
@@ -1099,68 +1172,123 @@ fn interpolated_candidate(
         ((axis.value)(-MAX_STEPS), (axis.value)(MAX_STEPS)),
     );
     est.at_bound = ibest == 0 || ibest == grid.len() - 1;
-    let model = model_at(base, &nodes[0], &nodes[1], u, reps);
+    (u, est, nodes.model_at(base, u))
+}
+
+/// The condition values of single runs.
+fn single_runs(records: &[RunRecord]) -> Vec<ConditionValues> {
+    records
+        .iter()
+        .map(|r| ConditionValues::of(std::slice::from_ref(r)))
+        .collect()
+}
+
+/// An interpolated candidate: runs at u = -1 and 1, the fit on a grid of u through them
+/// and the baseline.
+fn interpolated_candidate(
+    work: &mut Work,
+    c: Candidate,
+    base: &Model,
+) -> Result<(CandidateResult, Model), CalError> {
+    let axis = match axis(work, c) {
+        Ok(a) => a,
+        Err(e) => return Ok(not_applicable(work, c, base, e)),
+    };
+    let mut runs = Vec::new();
+    for u in [-1.0, 1.0] {
+        match work.run_variant(c.id(work.periodic), axis.variant.as_ref(), u, 0)? {
+            Ok(r) => runs.push(single_runs(&r)),
+            Err(e) => return Ok(not_applicable(work, c, base, e)),
+        }
+    }
+    let hi = runs.pop().expect("two runs");
+    let lo = runs.pop().expect("two runs");
+    let nodes = Nodes {
+        u: [-1.0, 0.0, 1.0],
+        values: [lo, base.values.clone(), hi],
+        runs: [1.0, work.replicates as f64, 1.0],
+    };
+    let (u, est, mut model) = grid_fit(work, &axis, base, &nodes);
+    let mut optimistic = model.clone();
+    optimistic.variance_factor = vec![nodes.variance_factor(u); model.values.len()];
+    let optimistic_score = work.chi2(&optimistic) + 2.0;
+    model.interpolation = Some(Interpolation {
+        nodes,
+        u,
+        optimistic_score,
+    });
     let mut r = result(work, c, &model, vec![est]);
     r.verified = Some(false);
     Ok((r, model))
 }
 
-/// Runs the best interpolated candidates at their fitted values and rescores them on
-/// those runs (at most [`MAX_VERIFIED`], best first, stopping once one stays best).
-fn verify_best(
-    work: &mut Work,
-    out: &mut [(CandidateResult, Model)],
-    _baseline_chi2: f64,
-) -> Result<(), CalError> {
-    for _ in 0..MAX_VERIFIED {
-        let pending = out
-            .iter()
-            .enumerate()
-            .filter(|(_, (r, _))| r.verified == Some(false) && r.verdict.is_empty())
-            .min_by(|a, b| a.1 .0.score.total_cmp(&b.1 .0.score))
-            .map(|(i, _)| i);
+/// A fitted coordinate is run again after refinement when it moves by more than this
+/// (in steps).
+pub const REFINE_STEP: f64 = 0.1;
+
+/// Runs the interpolated candidates at their fitted values and rescores them on those
+/// runs, best first: every one that could still win, that is whose score with the
+/// interpolation's variance in the noise beats the best verified or run-free one.
+/// The run at the fitted value becomes a node of the interpolation, the fit is redone
+/// through the three nodes nearest it, and if that moves the value by more than
+/// [`REFINE_STEP`] it is run once more there. The effect named then always rests on
+/// direct runs near its fitted value, whose interpolation error is the largest beyond
+/// the first runs (an effect of 6 % with runs at -+ 3 %).
+fn verify_best(work: &mut Work, out: &mut [(CandidateResult, Model)]) -> Result<(), CalError> {
+    loop {
         let best_verified = out
             .iter()
             .filter(|(r, _)| r.verified != Some(false) && r.verdict.is_empty())
             .map(|(r, _)| r.score)
             .fold(f64::INFINITY, f64::min);
+        let pending = out
+            .iter()
+            .enumerate()
+            .filter(|(_, (r, m))| {
+                r.verified == Some(false)
+                    && r.verdict.is_empty()
+                    && m.interpolation
+                        .as_ref()
+                        .is_some_and(|f| f.optimistic_score.min(r.score) < best_verified)
+            })
+            .min_by(|a, b| a.1 .0.score.total_cmp(&b.1 .0.score))
+            .map(|(i, _)| i);
         let Some(i) = pending else { return Ok(()) };
-        if out[i].0.score >= best_verified {
-            return Ok(());
-        }
         let c = Candidate::by_id(&out[i].0.effect).expect("a known candidate");
         let axis = axis(work, c).map_err(CalError::Options)?;
-        let p = &out[i].0.parameters[0];
-        // the coordinate of the fitted value, found again on the grid
-        let u = (0..=400)
-            .map(|k| -MAX_STEPS + 2.0 * MAX_STEPS * k as f64 / 400.0)
-            .min_by(|a, b| {
-                ((axis.value)(*a) - p.value)
-                    .abs()
-                    .total_cmp(&((axis.value)(*b) - p.value).abs())
-            })
-            .unwrap_or(0.0);
-        let u = (u * 1e4).round() / 1e4;
-        let records = work
-            .run_variant(
+        let Interpolation { nodes, u, .. } = out[i]
+            .1
+            .interpolation
+            .clone()
+            .expect("an interpolated candidate");
+        let base = &out[i].1;
+        let run_at = |work: &mut Work, u: f64| {
+            let u = (u * 1e4).round() / 1e4;
+            work.run_variant(
                 &format!("{} verification", out[i].0.effect),
                 axis.variant.as_ref(),
                 u,
                 0,
-            )?
-            .map_err(CalError::Options)?;
+            )
+            .and_then(|r| r.map_err(CalError::Options))
+            .map(|r| single_runs(&r))
+        };
+        let first = run_at(work, u)?;
+        let refined = nodes.around(u, first.clone());
+        let (u2, est, _) = grid_fit(work, &axis, base, &refined);
+        let values = if (u2 - u).abs() > REFINE_STEP {
+            run_at(work, u2)?
+        } else {
+            first
+        };
         let mut model = out[i].1.clone();
-        model.values = records
-            .iter()
-            .map(|r| ConditionValues::of(std::slice::from_ref(r)))
-            .collect();
-        model.variance_factor = vec![1.0; records.len()];
-        let params = out[i].0.parameters.clone();
-        let mut r = result(work, c, &model, params);
+        model.values = values;
+        model.variance_factor = vec![1.0; model.values.len()];
+        model.interpolation = None;
+        let mut r = result(work, c, &model, vec![est]);
         r.verified = Some(true);
         out[i] = (r, model);
     }
-    Ok(())
 }
 
 fn rows_of(work: &Work, baseline: &Model, last: &Model) -> Vec<DiagnosisRow> {

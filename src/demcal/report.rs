@@ -319,6 +319,14 @@ pub fn diagnosis_text(d: &DemDiagnosis) -> String {
         for p in &e.parameters {
             let _ = writeln!(s, "    {}", estimate_line(p));
         }
+        if !e.indistinguishable_from.is_empty() {
+            let _ = writeln!(
+                s,
+                "    explains the measurements no better than {}: a condition where they \
+                 differ (another filling or speed) would tell them apart",
+                e.indistinguishable_from.join(", ")
+            );
+        }
     }
     let f = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.2} deg"));
     let _ = writeln!(

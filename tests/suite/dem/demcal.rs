@@ -18,8 +18,8 @@
 use super::common::case_toml;
 use crate::support::json_of;
 use grindkin::demcal::case::{CaseTemplate, RunProtocol};
-use grindkin::demcal::diagnose::{diagnose, Candidate, DiagnosisSetup};
-use grindkin::demcal::runs::{Executor, MemoryStore, Silent};
+use grindkin::demcal::diagnose::{diagnose, Candidate, DemDiagnosis, DiagnosisSetup};
+use grindkin::demcal::runs::{Executor, MemoryStore, RunStore, Silent, StoredRun};
 use grindkin::demcal::validate::{validate, ValidationSetup};
 use grindkin::demcal::AngleSource;
 use grindkin::io::measured::parse_measured;
@@ -105,10 +105,27 @@ fn dem_values(
     conditions: &[Condition],
     seed: u64,
 ) -> Vec<(f64, f64, f64)> {
+    dem_values_in(
+        case_text,
+        protocol,
+        conditions,
+        seed,
+        &mut MemoryStore::default(),
+    )
+}
+
+/// [`dem_values`] with its runs taken from and kept in `store`.
+fn dem_values_in(
+    case_text: &str,
+    protocol: RunProtocol,
+    conditions: &[Condition],
+    seed: u64,
+    store: &mut MemoryStore,
+) -> Vec<(f64, f64, f64)> {
     let csv = table(conditions, &vec![(1.0, None); conditions.len()]);
     let table = parse_measured(Path::new("made.csv"), &csv).unwrap();
     let case = CaseTemplate::parse(case_text).unwrap().with_seed(seed);
-    let run = |angles| {
+    let mut run = |angles| {
         let setup = ValidationSetup {
             case: case.clone(),
             table: table.clone(),
@@ -118,7 +135,7 @@ fn dem_values(
             losses: Vec::new(),
             executor: Executor::default(),
         };
-        validate(&setup, &mut MemoryStore::default(), &mut Silent).unwrap()
+        validate(&setup, store, &mut Silent).unwrap()
     };
     let bulk = run(AngleSource::Bulk);
     let wall = run(AngleSource::EndWall);
@@ -303,8 +320,8 @@ enum Hidden {
     None,
     /// No-load torque [N m] added to the measured power.
     NoLoadTorque(f64),
-    /// Ball-wall rolling resistance of the mill.
-    RollingBallWall(f64),
+    /// A contact coefficient of the mill: its key and value.
+    Contact(&'static str, f64),
     /// The true speed is this times the quoted one.
     SpeedBasis(f64),
     /// The true drum diameter [m].
@@ -318,7 +335,7 @@ impl Hidden {
         match self {
             Hidden::None => "none",
             Hidden::NoLoadTorque(_) => "drive_train_loss",
-            Hidden::RollingBallWall(_) => "rolling_ball_wall",
+            Hidden::Contact(key, _) => key,
             Hidden::SpeedBasis(_) => "critical_speed_basis",
             Hidden::Diameter(_) => "drum_diameter",
             Hidden::CameraShoulder => "camera_shoulder",
@@ -327,11 +344,11 @@ impl Hidden {
 }
 
 /// A measured table of [`diagnosis_conditions`] of `mill` with `hidden` in it, made with
-/// seed 77.
-fn hidden_table(mill: Mill, hidden: Hidden) -> String {
+/// seed `seed`; its runs are taken from and kept in `store`.
+fn hidden_table(mill: Mill, hidden: Hidden, seed: u64, store: &mut MemoryStore) -> String {
     let conditions = diagnosis_conditions(mill);
-    let rolling = match hidden {
-        Hidden::RollingBallWall(r) => vec![("rolling_ball_wall", r)],
+    let contact = match hidden {
+        Hidden::Contact(key, value) => vec![(key, value)],
         _ => vec![],
     };
     let diameter = match hidden {
@@ -346,7 +363,13 @@ fn hidden_table(mill: Mill, hidden: Hidden) -> String {
         .iter()
         .map(|&(id, m, rpm)| (id, m, rpm * speed))
         .collect();
-    let made = dem_values(&mill.case(&rolling, diameter), mill.protocol(), &run_at, 77);
+    let made = dem_values_in(
+        &mill.case(&contact, diameter),
+        mill.protocol(),
+        &run_at,
+        seed,
+        store,
+    );
     let values: Vec<(f64, Option<f64>)> = made
         .iter()
         .zip(&run_at)
@@ -359,10 +382,18 @@ fn hidden_table(mill: Mill, hidden: Hidden) -> String {
     table(&conditions, &values)
 }
 
-/// The diagnosis of `hidden`'s table in `mill` with `candidates`: the effect named and
-/// the parameters of the first effect found.
-fn diagnosis_of(mill: Mill, hidden: Hidden, candidates: Vec<Candidate>) -> (String, String) {
-    let csv = hidden_table(mill, hidden);
+/// The diagnosis of `hidden`'s table in `mill`, made with seed `table_seed`, with
+/// `candidates`: the effect named and the parameters of the first effect found. Runs are taken from and kept in `store`:
+/// the tables of one matrix share their baseline and candidate runs (the same case and
+/// seeds give the same run), so only the tables' own runs and the verifications differ.
+fn diagnosis_of(
+    mill: Mill,
+    hidden: Hidden,
+    table_seed: u64,
+    candidates: Vec<Candidate>,
+    store: &mut MemoryStore,
+) -> (String, String, DemDiagnosis) {
+    let csv = hidden_table(mill, hidden, table_seed, store);
     let setup = DiagnosisSetup {
         case: CaseTemplate::parse(&mill.case(&[], 0.15)).unwrap(),
         table: parse_measured(Path::new("hidden.csv"), &csv).unwrap(),
@@ -371,13 +402,13 @@ fn diagnosis_of(mill: Mill, hidden: Hidden, candidates: Vec<Candidate>) -> (Stri
         candidates,
         executor: Executor::default(),
     };
-    let d = diagnose(&setup, &mut MemoryStore::default(), &mut Silent).unwrap();
+    let d = diagnose(&setup, store, &mut Silent).unwrap();
     let parameters = d
         .effects
         .first()
         .map(|e| format!("{:?}", e))
         .unwrap_or_default();
-    (d.effect, parameters)
+    (d.effect.clone(), parameters, d)
 }
 
 #[test]
@@ -387,58 +418,153 @@ fn diagnosis_names_none_for_the_case_itself_and_a_hidden_no_load_torque() {
         Candidate::SpeedDependentLoss,
         Candidate::CameraShoulder,
     ];
-    let (effect, _) = diagnosis_of(TINY, Hidden::None, cheap.clone());
+    let mut store = MemoryStore::default();
+    let (effect, _, _) = diagnosis_of(TINY, Hidden::None, 77, cheap.clone(), &mut store);
     assert_eq!(effect, "none");
-    let (effect, found) = diagnosis_of(TINY, Hidden::NoLoadTorque(0.05), cheap);
+    let (effect, found, _) = diagnosis_of(TINY, Hidden::NoLoadTorque(0.05), 77, cheap, &mut store);
     eprintln!("{found}");
     assert_eq!(effect, "drive_train_loss", "{found}");
 }
 
-/// Every hidden effect at two sizes and none, with every candidate, in `mill`: prints
-/// the confusion matrix (docs/dem.md) and fails below the issue's 90 % right.
-fn confusion_in(mill: Mill) {
-    let cases = [
-        Hidden::None,
-        Hidden::NoLoadTorque(0.03),
-        Hidden::NoLoadTorque(0.08),
-        Hidden::RollingBallWall(0.003),
-        Hidden::RollingBallWall(0.05),
-        Hidden::SpeedBasis(1.05),
-        Hidden::SpeedBasis(0.94),
-        Hidden::Diameter(0.16),
-        Hidden::CameraShoulder,
-    ];
-    let mut right = 0;
-    for hidden in cases {
+/// The hidden effects of the matrix the diagnosis was developed on (tables made with
+/// seed 77): each at two sizes where it has them, and none.
+const DEVELOPED_ON: [Hidden; 9] = [
+    Hidden::None,
+    Hidden::NoLoadTorque(0.03),
+    Hidden::NoLoadTorque(0.08),
+    Hidden::Contact("rolling_ball_wall", 0.003),
+    Hidden::Contact("rolling_ball_wall", 0.05),
+    Hidden::SpeedBasis(1.05),
+    Hidden::SpeedBasis(0.94),
+    Hidden::Diameter(0.16),
+    Hidden::CameraShoulder,
+];
+
+/// Hidden effects not looked at while the diagnosis was made (tables made with seed
+/// 91): other sizes, and two coefficients the first matrix does not hide.
+const HELD_OUT: [Hidden; 9] = [
+    Hidden::None,
+    Hidden::NoLoadTorque(0.05),
+    Hidden::Contact("rolling_ball_wall", 0.03),
+    Hidden::Contact("rolling_ball_ball", 0.06),
+    Hidden::Contact("friction_ball_ball", 0.3),
+    Hidden::SpeedBasis(1.04),
+    Hidden::SpeedBasis(0.97),
+    Hidden::Diameter(0.145),
+    Hidden::CameraShoulder,
+];
+
+/// Every hidden effect of `cases` in tables made with seed `table_seed`, with every
+/// candidate, in `mill`: prints the confusion matrix (docs/dem.md) and fails below the
+/// issue's 90 % right.
+fn confusion_in(mill: Mill, cases: &[Hidden], table_seed: u64) {
+    // GRINDKIN_DEM_RUNS names a JSON file of kept runs, read before and written after
+    // each table (a rerun of the matrix then runs only what changed), and a folder
+    // beside it gets each table's diagnosis
+    let cache = std::env::var_os("GRINDKIN_DEM_RUNS").map(std::path::PathBuf::from);
+    let mut store = match cache.as_deref().filter(|p| p.is_file()) {
+        Some(p) => MemoryStore::with(
+            serde_json::from_str::<Vec<StoredRun>>(&std::fs::read_to_string(p).unwrap()).unwrap(),
+        ),
+        None => MemoryStore::default(),
+    };
+    // right: named alone; tied: named, with rivals the data cannot tell from it;
+    // among: another named, the hidden one among its rivals; wrong; missed (none)
+    let mut tally = std::collections::BTreeMap::<&str, usize>::new();
+    for &hidden in cases {
         let t0 = std::time::Instant::now();
-        let (effect, found) = diagnosis_of(mill, hidden, Candidate::all());
-        let ok = effect == hidden.expected();
-        right += ok as usize;
+        let (effect, _, d) = diagnosis_of(mill, hidden, table_seed, Candidate::all(), &mut store);
+        if let Some(p) = &cache {
+            std::fs::write(p, serde_json::to_string(&store.runs()).unwrap()).unwrap();
+            let dir = p.with_extension("diagnoses");
+            std::fs::create_dir_all(&dir).unwrap();
+            let name = format!("{}-{table_seed}-{hidden:?}", mill.balls)
+                .replace(['(', ')', '.', '"', ',', ' '], "_");
+            std::fs::write(
+                dir.join(name + ".json"),
+                serde_json::to_string_pretty(&d).unwrap(),
+            )
+            .unwrap();
+        }
+        let rivals = d
+            .effects
+            .first()
+            .map(|e| e.indistinguishable_from.clone())
+            .unwrap_or_default();
+        let verdict = if effect == hidden.expected() {
+            if rivals.is_empty() {
+                "right"
+            } else {
+                "tied"
+            }
+        } else if rivals.iter().any(|r| r == hidden.expected()) {
+            "among"
+        } else if effect == "none" {
+            "missed"
+        } else {
+            "wrong"
+        };
+        *tally.entry(verdict).or_default() += 1;
+        let parameters: Vec<String> = d
+            .effects
+            .first()
+            .map(|e| {
+                e.parameters
+                    .iter()
+                    .map(|p| match p.ci95 {
+                        Some((lo, hi)) => format!("{} {:.4} ({lo:.4}-{hi:.4})", p.name, p.value),
+                        None => format!("{} {:.4}", p.name, p.value),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
         eprintln!(
-            "| {hidden:?} | {} | {effect} | {} | {:.0} s | {found}",
+            "| {hidden:?} | {} | {effect} | {verdict} | {} | {} | {:.2} -> {:.2} % | {} runs | {:.0} s",
             hidden.expected(),
-            if ok { "right" } else { "wrong" },
+            rivals.join(", "),
+            parameters.join("; "),
+            d.baseline_rms_pct,
+            d.final_rms_pct,
+            d.runs,
             t0.elapsed().as_secs_f64()
         );
     }
-    eprintln!("right {right} of {}", cases.len());
+    let right = tally.get("right").copied().unwrap_or(0) + tally.get("tied").copied().unwrap_or(0);
+    eprintln!(
+        "{tally:?}: the hidden effect named in {right} of {}",
+        cases.len()
+    );
     assert!(
         10 * right >= 9 * cases.len(),
-        "{right} of {} right in {mill:?}",
+        "{right} of {} right in {mill:?}: {tally:?}",
         cases.len()
     );
 }
 
-/// The confusion matrix in the tiny mill (18 minutes measured on two shared cores).
+/// The confusion matrix in the tiny mill (docs/dem.md).
 #[test]
 #[ignore]
 fn confusion() {
-    confusion_in(TINY);
+    confusion_in(TINY, &DEVELOPED_ON, 77);
 }
 
-/// The confusion matrix in the 600-ball mill (27 minutes measured on two cores).
+/// The confusion matrix in the 600-ball mill (docs/dem.md).
 #[test]
 #[ignore]
 fn confusion_long_mill() {
-    confusion_in(LONG);
+    confusion_in(LONG, &DEVELOPED_ON, 77);
+}
+
+/// The held-out matrix in the 600-ball mill.
+#[test]
+#[ignore]
+fn confusion_long_mill_held_out() {
+    confusion_in(LONG, &HELD_OUT, 91);
+}
+
+/// The held-out matrix in the tiny mill.
+#[test]
+#[ignore]
+fn confusion_held_out() {
+    confusion_in(TINY, &HELD_OUT, 91);
 }
