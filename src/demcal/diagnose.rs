@@ -18,7 +18,9 @@
 //!      new runs;
 //!    - `camera_shoulder`: the measured angles are those of the first layer at the front
 //!      end wall, as a camera sees them (docs/theory.md §8.2): another measurement of
-//!      the same runs, no parameter, no new runs;
+//!      the same runs, no parameter, no new runs. Its noise is the end-wall angles' own
+//!      scatter (1.5-4 times the bulk's), and its score adds `2 ln` of that ratio per
+//!      value, the rest of -2 log likelihood when the noise differs;
 //!    - `critical_speed_basis`: the measurements' speeds quoted against another
 //!      critical speed (the thesis's 73.19 rpm is D9 on 0.334 m, not 0.350 m,
 //!      docs/theory.md §5.1): the true speed is `s` times the quoted one; the speed
@@ -276,7 +278,8 @@ pub struct CandidateResult {
     pub parameters: Vec<Estimate>,
     /// chi^2 of the fit (on verified runs if verified).
     pub chi2: f64,
-    /// chi^2 + 2 k.
+    /// chi^2 + 2 k (for the camera's noisier end-wall angles, plus 2 ln of the ratio
+    /// of its noise to the bulk view's per value: -2 log likelihood up to a constant).
     pub score: f64,
     /// RMS power error [%].
     pub power_rms_pct: f64,
@@ -360,8 +363,12 @@ pub struct DemDiagnosis {
     pub consistent_with_noise: bool,
     /// Every candidate.
     pub candidates: Vec<CandidateResult>,
-    /// The run-to-run scatter.
+    /// The run-to-run scatter (angles of the bulk).
     pub scatter: Scatter,
+    /// The run-to-run scatter with the angles of the end-wall layer, the noise of the
+    /// camera candidate (the few balls next to the wall scatter 1.5-4 times more than
+    /// the bulk).
+    pub end_wall_scatter: Scatter,
     /// Seeds per condition of the baseline.
     pub replicates: usize,
     /// Per row and quantity.
@@ -383,6 +390,7 @@ struct Work<'a> {
     of_row: Vec<usize>,
     observations: Vec<Observation>,
     scatter: Scatter,
+    end_wall_scatter: Scatter,
     replicates: usize,
     periodic: bool,
     runs: usize,
@@ -433,7 +441,7 @@ impl Work<'_> {
             .map(|o| {
                 let c = self.of_row[o.row];
                 match self.predict(model, o) {
-                    Some(m) => ((o.measured - m) / self.noise(o, model.variance_factor[c])).powi(2),
+                    Some(m) => ((o.measured - m) / self.noise(o, model, c)).powi(2),
                     None => 0.0,
                 }
             })
@@ -450,12 +458,39 @@ impl Work<'_> {
         })
     }
 
-    /// Noise of one observation when the model's values have `factor` times one run's
-    /// variance.
-    fn noise(&self, o: &Observation, factor: f64) -> f64 {
-        let run = self.scatter.of(o.quantity).unwrap_or(1.0);
+    /// Noise of one observation of condition `c` by `model`: the run-to-run scatter of
+    /// what the model compares (bulk or end-wall angles) times its variance factor,
+    /// and the measurement's.
+    fn noise(&self, o: &Observation, model: &Model, c: usize) -> f64 {
+        let scatter = if model.camera && o.quantity != Quantity::Power {
+            &self.end_wall_scatter
+        } else {
+            &self.scatter
+        };
+        let run = scatter.of(o.quantity).unwrap_or(1.0);
         let measured = o.measured_sd.unwrap_or(run);
-        (run * run * factor + measured * measured).sqrt()
+        (run * run * model.variance_factor[c] + measured * measured).sqrt()
+    }
+
+    /// Twice the log of the ratio of `model`'s noise to the bulk view's, summed over
+    /// the observations: what -2 log(likelihood) adds to chi^2 when a model compares
+    /// noisier values (the camera's end-wall angles), so that its larger noise is not
+    /// taken as a better fit. Zero for the bulk view.
+    fn noise_penalty(&self, model: &Model) -> f64 {
+        if !model.camera {
+            return 0.0;
+        }
+        let bulk = Model {
+            camera: false,
+            ..model.clone()
+        };
+        self.observations
+            .iter()
+            .map(|o| {
+                let c = self.of_row[o.row];
+                2.0 * (self.noise(o, model, c) / self.noise(o, &bulk, c)).ln()
+            })
+            .sum()
     }
 
     /// RMS power error [%] and shoulder error \[deg\] of `model`.
@@ -497,6 +532,10 @@ pub fn diagnose(
         of_row,
         observations: observations(&setup.table),
         scatter: Scatter {
+            sd: [None; 3],
+            dof: [0; 3],
+        },
+        end_wall_scatter: Scatter {
             sd: [None; 3],
             dof: [0; 3],
         },
@@ -594,6 +633,7 @@ pub fn diagnose(
         consistent_with_noise: consistent,
         candidates,
         scatter: work.scatter.clone(),
+        end_wall_scatter: work.end_wall_scatter.clone(),
         replicates,
         rows,
         disagreement,
@@ -673,6 +713,7 @@ fn baseline(work: &mut Work) -> Result<Model, CalError> {
     }
     let groups: Vec<Vec<&RunRecord>> = per_condition.iter().map(|g| g.iter().collect()).collect();
     work.scatter = Scatter::estimate(&groups, AngleSource::Bulk);
+    work.end_wall_scatter = Scatter::estimate(&groups, AngleSource::EndWall);
     for q in Quantity::ALL {
         if work.observations.iter().any(|o| o.quantity == q) && work.scatter.of(q).is_none() {
             return Err(CalError::Options(format!(
@@ -772,7 +813,7 @@ fn result(work: &Work, c: Candidate, model: &Model, parameters: Vec<Estimate>) -
         explanation: c.explanation(work.periodic).to_string(),
         evaluation: c.evaluation().to_string(),
         stage: 1,
-        score: chi2 + 2.0 * parameters.len() as f64,
+        score: chi2 + 2.0 * parameters.len() as f64 + work.noise_penalty(model),
         parameters,
         chi2,
         power_rms_pct: p,
@@ -839,7 +880,7 @@ fn loss_candidate(
         .map(|o| {
             let cnd = work.of_row[o.row];
             let v = &base.values[cnd];
-            let w = 1.0 / work.noise(o, base.variance_factor[cnd]).powi(2);
+            let w = 1.0 / work.noise(o, base, cnd).powi(2);
             let model = v.power_w + (base.loss.0 + base.loss.1 * v.omega_rad_s) * v.omega_rad_s;
             (w, v.omega_rad_s, o.measured - model)
         })
@@ -1303,8 +1344,7 @@ fn rows_of(work: &Work, baseline: &Model, last: &Model) -> Vec<DiagnosisRow> {
                 measured: o.measured,
                 baseline: b,
                 final_model: work.predict(last, o),
-                z_baseline: b
-                    .map(|m| (o.measured - m) / work.noise(o, baseline.variance_factor[c])),
+                z_baseline: b.map(|m| (o.measured - m) / work.noise(o, baseline, c)),
             }
         })
         .collect()
@@ -1333,11 +1373,7 @@ fn describe(work: &Work, baseline: &Model) -> Vec<String> {
                 } else {
                     m - o.measured
                 };
-                Some((
-                    e,
-                    (o.measured - m) / work.noise(o, baseline.variance_factor[c]),
-                    *o,
-                ))
+                Some((e, (o.measured - m) / work.noise(o, baseline, c), *o))
             })
             .collect();
         let n = errs.len() as f64;
