@@ -36,8 +36,9 @@
 //!    - `periodic_slice` (the case has end walls) or `end_walls` (it is a slice): the
 //!      other boundary: one run per condition.
 //!
-//!    Interpolated candidates are fitted on a fine grid of their coordinate (up to two
-//!    steps beyond the runs), their 95 % interval from the profile of chi^2, each
+//!    Interpolated candidates are fitted on a fine grid of their coordinate (up to
+//!    [`MAX_STEPS`] steps from the baseline, [`GEOMETRY_MAX_STEPS`] for speed and
+//!    diameter), their 95 % interval from the profile of chi^2, each
 //!    value weighed with the noise of one direct run (the interpolant's own variance
 //!    grows away from the runs, and weighing with it would favour the far ends of the
 //!    grid, where a value is least known). Every one of them whose score could still
@@ -73,8 +74,15 @@ pub const MIN_SCORE_GAIN: f64 = 10.0;
 pub const AMBIGUITY_MARGIN: f64 = 4.0;
 /// Relative step of the speed and diameter candidates' runs.
 pub const GEOMETRY_STEP: f64 = 0.03;
-/// Interpolated candidates are fitted up to this many steps from the baseline.
+/// The contact candidates are fitted up to this many steps from the baseline.
 pub const MAX_STEPS: f64 = 2.0;
+/// The speed and diameter candidates are fitted up to this many steps (9 %): a drum
+/// quoted as 0.15 m that is 0.16 m is 6.7 % off, and the thesis's two critical speeds
+/// differ by 2.4 %. Beyond the runs at -+ 1 step the verifying runs carry the fit.
+pub const GEOMETRY_MAX_STEPS: f64 = 3.0;
+/// A verifying run this close to a node (in steps) is not made a node: the slope
+/// between two close runs is mostly their noise.
+pub const MIN_NODE_SPACING: f64 = 0.5;
 /// Degrees of freedom of the scatter the default baseline replicates aim at (seeds per
 /// condition = 1 + this / conditions, at least 2). The noise test compares chi^2 / n
 /// with F(n, dof): with 4 dof its 1 % point is 15 times the noise variance for six
@@ -1023,6 +1031,8 @@ struct Axis {
     value: Box<dyn Fn(f64) -> f64>,
     /// The cases (settle, run) at u.
     variant: Box<Variant>,
+    /// The fit's reach either side of the baseline [steps].
+    max_steps: f64,
 }
 
 fn axis(work: &Work, c: Candidate) -> Result<Axis, String> {
@@ -1037,6 +1047,7 @@ fn axis(work: &Work, c: Candidate) -> Result<Axis, String> {
                 let rpm = t.number("run", "rpm").ok_or("no rpm")?;
                 Ok((t.clone(), t.with("run", "rpm", Value::Float(rpm * (1.0 + GEOMETRY_STEP * u)))))
             }),
+            max_steps: GEOMETRY_MAX_STEPS,
         }),
         Candidate::DrumDiameter => {
             let key = if case.number("drum", "diameter_m").is_some() { "diameter_m" } else { "side_m" };
@@ -1050,6 +1061,7 @@ fn axis(work: &Work, c: Candidate) -> Result<Axis, String> {
                     let x = t.with("drum", key, Value::Float(d0 * (1.0 + GEOMETRY_STEP * u)));
                     Ok((x.clone(), x))
                 }),
+                max_steps: GEOMETRY_MAX_STEPS,
             })
         }
         Candidate::Contact(k) => {
@@ -1065,6 +1077,7 @@ fn axis(work: &Work, c: Candidate) -> Result<Axis, String> {
                 description: k.description(),
                 value: Box::new(value),
                 variant: Box::new(move |t, u| Ok((t.clone(), t.with("contact", k.key(), Value::Float(value(u)))))),
+                max_steps: MAX_STEPS,
             })
         }
         _ => Err("not an interpolated candidate".into()),
@@ -1133,11 +1146,12 @@ impl Nodes {
         m
     }
 
-    /// The three of these nodes and the new one at `u` (values `values`) nearest `u`.
+    /// The new node at `u` (values `values`) and the two of these nearest it (each at
+    /// least [`MIN_NODE_SPACING`] away).
     fn around(&self, u: f64, values: Vec<ConditionValues>) -> Nodes {
         let mut all: Vec<(f64, Vec<ConditionValues>, f64)> = (0..3)
             .map(|j| (self.u[j], self.values[j].clone(), self.runs[j]))
-            .filter(|(x, _, _)| (x - u).abs() > 1e-6)
+            .filter(|(x, _, _)| (x - u).abs() >= MIN_NODE_SPACING)
             .collect();
         all.sort_by(|p, q| (p.0 - u).abs().total_cmp(&(q.0 - u).abs()));
         all.truncate(2);
@@ -1157,17 +1171,18 @@ impl Nodes {
     }
 }
 
-/// The coordinates of the fitting grid: [`MAX_STEPS`] steps either side in 1/100 steps.
-fn grid() -> Vec<f64> {
-    (0..=400)
-        .map(|i| -MAX_STEPS + 2.0 * MAX_STEPS * i as f64 / 400.0)
+/// The coordinates of the fitting grid: `max_steps` either side in 1/100 steps.
+fn grid(max_steps: f64) -> Vec<f64> {
+    let n = (200.0 * max_steps).round() as usize;
+    (0..=n)
+        .map(|i| -max_steps + 2.0 * max_steps * i as f64 / n as f64)
         .collect()
 }
 
 /// The fit of an interpolated candidate on [`grid`] through `nodes`: its coordinate,
 /// the parameter with its profile intervals, and the model there.
 fn grid_fit(work: &Work, axis: &Axis, base: &Model, nodes: &Nodes) -> (f64, Estimate, Model) {
-    let grid = grid();
+    let grid = grid(axis.max_steps);
     let chi: Vec<f64> = grid
         .iter()
         .map(|&u| work.chi2(&nodes.model_at(base, u)))
@@ -1210,7 +1225,7 @@ fn grid_fit(work: &Work, axis: &Axis, base: &Model, nodes: &Nodes) -> (f64, Esti
         value,
         Some(se),
         Some(((axis.value)(c_lo), (axis.value)(c_hi))),
-        ((axis.value)(-MAX_STEPS), (axis.value)(MAX_STEPS)),
+        ((axis.value)(-axis.max_steps), (axis.value)(axis.max_steps)),
     );
     est.at_bound = ibest == 0 || ibest == grid.len() - 1;
     (u, est, nodes.model_at(base, u))
@@ -1270,8 +1285,9 @@ pub const REFINE_STEP: f64 = 0.1;
 /// Runs the interpolated candidates at their fitted values and rescores them on those
 /// runs, best first: every one that could still win, that is whose score with the
 /// interpolation's variance in the noise beats the best verified or run-free one.
-/// The run at the fitted value becomes a node of the interpolation, the fit is redone
-/// through the three nodes nearest it, and if that moves the value by more than
+/// Unless it lies within [`MIN_NODE_SPACING`] of a run (where the interpolation
+/// stands), the run at the fitted value becomes a node of the interpolation, the fit is
+/// redone through it and the two nodes nearest it, and if that moves the value by more than
 /// [`REFINE_STEP`] it is run once more there. The effect named then always rests on
 /// direct runs near its fitted value, whose interpolation error is the largest beyond
 /// the first runs (an effect of 6 % with runs at -+ 3 %).
@@ -1315,12 +1331,18 @@ fn verify_best(work: &mut Work, out: &mut [(CandidateResult, Model)]) -> Result<
             .map(|r| single_runs(&r))
         };
         let first = run_at(work, u)?;
-        let refined = nodes.around(u, first.clone());
-        let (u2, est, _) = grid_fit(work, &axis, base, &refined);
-        let values = if (u2 - u).abs() > REFINE_STEP {
-            run_at(work, u2)?
+        let near_a_node = nodes.u.iter().any(|x| (x - u).abs() < MIN_NODE_SPACING);
+        let (values, est) = if near_a_node {
+            // the interpolation is good this close to a run: it stands, scored on the run
+            (first, out[i].0.parameters[0].clone())
         } else {
-            first
+            let refined = nodes.around(u, first.clone());
+            let (u2, est, _) = grid_fit(work, &axis, base, &refined);
+            if (u2 - u).abs() > REFINE_STEP {
+                (run_at(work, u2)?, est)
+            } else {
+                (first, est)
+            }
         };
         let mut model = out[i].1.clone();
         model.values = values;
