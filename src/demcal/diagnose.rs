@@ -322,8 +322,7 @@ pub struct FoundEffect {
     /// Stage (1: first).
     pub stage: usize,
     /// Other candidates that explain the measurements about as well (score within
-    /// [`AMBIGUITY_MARGIN`]): the measurements cannot tell them apart, and a condition
-    /// where they differ (another filling or speed) would.
+    /// [`AMBIGUITY_MARGIN`]): the measurements cannot tell them apart.
     pub indistinguishable_from: Vec<String>,
 }
 

@@ -322,8 +322,8 @@ pub fn diagnosis_text(d: &DemDiagnosis) -> String {
         if !e.indistinguishable_from.is_empty() {
             let _ = writeln!(
                 s,
-                "    explains the measurements no better than {}: a condition where they \
-                 differ (another filling or speed) would tell them apart",
+                "    explains the measurements no better than {}: these measurements \
+                 cannot tell them apart",
                 e.indistinguishable_from.join(", ")
             );
         }

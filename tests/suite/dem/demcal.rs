@@ -35,6 +35,11 @@ struct Mill {
     balls: usize,
     /// Measured revolutions of every run.
     revolutions: f64,
+    /// Whether the diagnosis tables have a fourth condition (half the charge at 95 rpm
+    /// besides 85 rpm: both fillings at two speeds).
+    four_conditions: bool,
+    /// Whether the diagnosis tables give the toe angle besides the shoulder.
+    with_toe: bool,
 }
 
 /// The tiny mill: 150 balls in a 0.05 m slice, two measured revolutions (about a second a
@@ -43,6 +48,8 @@ const TINY: Mill = Mill {
     length_m: 0.05,
     balls: 150,
     revolutions: 2.0,
+    four_conditions: false,
+    with_toe: false,
 };
 
 /// The confusion matrix's mill: 600 balls in a drum 10 ball diameters long, four measured
@@ -52,6 +59,20 @@ const LONG: Mill = Mill {
     length_m: 0.10,
     balls: 600,
     revolutions: 4.0,
+    four_conditions: false,
+    with_toe: false,
+};
+
+/// [`LONG`] with the toe angle measured too: what one more quantity buys the diagnosis.
+const LONG_TOE: Mill = Mill {
+    with_toe: true,
+    ..LONG
+};
+
+/// [`LONG`] measured at four conditions: what one more condition buys the diagnosis.
+const LONG_FOUR: Mill = Mill {
+    four_conditions: true,
+    ..LONG
 };
 
 /// Mass of the 150 balls of the tiny mill [kg] (10 mm steel).
@@ -97,14 +118,14 @@ impl Mill {
 /// A measured condition of the tiny mill: id, ball mass [kg], speed [rpm].
 type Condition = (&'static str, f64, f64);
 
-/// The DEM's power [W], bulk and end-wall shoulder [deg] at each condition of `case_text`
-/// with seed `seed` (a realisation other than the commands' own seeds).
+/// The DEM's values at each condition of `case_text` with seed `seed` (a realisation
+/// other than the commands' own seeds).
 fn dem_values(
     case_text: &str,
     protocol: RunProtocol,
     conditions: &[Condition],
     seed: u64,
-) -> Vec<(f64, f64, f64)> {
+) -> Vec<DemValues> {
     dem_values_in(
         case_text,
         protocol,
@@ -121,7 +142,7 @@ fn dem_values_in(
     conditions: &[Condition],
     seed: u64,
     store: &mut MemoryStore,
-) -> Vec<(f64, f64, f64)> {
+) -> Vec<DemValues> {
     let csv = table(conditions, &vec![(1.0, None); conditions.len()]);
     let table = parse_measured(Path::new("made.csv"), &csv).unwrap();
     let case = CaseTemplate::parse(case_text).unwrap().with_seed(seed);
@@ -142,22 +163,53 @@ fn dem_values_in(
     bulk.rows
         .iter()
         .zip(&wall.rows)
-        .map(|(b, w)| {
-            (
-                b.power_w_model,
+        .map(|(b, w)| DemValues {
+            power_w: b.power_w_model,
+            bulk: [
                 b.shoulder_deg_model.unwrap(),
+                b.toe_deg_model.unwrap_or(f64::NAN),
+            ],
+            end_wall: [
                 w.shoulder_deg_model.unwrap(),
-            )
+                w.toe_deg_model.unwrap_or(f64::NAN),
+            ],
         })
         .collect()
 }
 
+/// What one DEM run of a condition gives: power [W], shoulder and toe [deg] of the bulk
+/// and of the end-wall layer (NaN where a run found no toe).
+#[derive(Clone, Copy, Debug)]
+struct DemValues {
+    power_w: f64,
+    bulk: [f64; 2],
+    end_wall: [f64; 2],
+}
+
 /// A measured.csv of `conditions` with power [W] and shoulder [deg] per row.
 fn table(conditions: &[Condition], values: &[(f64, Option<f64>)]) -> String {
-    let mut csv = String::from("id,mass_kg,rpm,power_w,shoulder_deg\n");
-    for ((id, mass, rpm), (power, shoulder)) in conditions.iter().zip(values) {
-        let shoulder = shoulder.map_or(String::new(), |s| format!("{s:.3}"));
-        csv += &format!("{id},{mass},{rpm},{power:.5},{shoulder}\n");
+    let rows: Vec<(f64, Option<f64>, Option<f64>)> =
+        values.iter().map(|&(p, s)| (p, s, None)).collect();
+    table_with_toe(conditions, &rows)
+}
+
+/// A measured.csv of `conditions` with power [W], shoulder and toe [deg] per row (the
+/// toe column only if some row has one).
+fn table_with_toe(conditions: &[Condition], values: &[(f64, Option<f64>, Option<f64>)]) -> String {
+    let toe = values.iter().any(|v| v.2.is_some());
+    let mut csv = String::from("id,mass_kg,rpm,power_w,shoulder_deg");
+    csv += if toe { ",toe_deg\n" } else { "\n" };
+    // a toe the run did not find (NaN) is left empty, as a rig's log would
+    let angle = |a: Option<f64>| {
+        a.filter(|s| s.is_finite())
+            .map_or(String::new(), |s| format!("{s:.3}"))
+    };
+    for ((id, mass, rpm), &(power, shoulder, toe_deg)) in conditions.iter().zip(values) {
+        csv += &format!("{id},{mass},{rpm},{power:.5},{}", angle(shoulder));
+        if toe {
+            csv += &format!(",{}", angle(toe_deg));
+        }
+        csv += "\n";
     }
     csv
 }
@@ -177,7 +229,7 @@ fn calibration_of_two_coefficients_recovers_the_hidden_ones_and_a_rerun_runs_not
     let measured = write(
         dir.path(),
         "measured.csv",
-        &table(&condition, &[(made[0].0, Some(made[0].1))]),
+        &table(&condition, &[(made[0].power_w, Some(made[0].bulk[0]))]),
     );
     let base = write(dir.path(), "base.toml", &TINY.case(&[], 0.15));
     let out = dir.path().join("cal");
@@ -252,8 +304,8 @@ fn validation_reports_every_row_and_the_rms_they_imply() {
     // measured: 10 % above and 5 % below what the case gives, shoulders 4 deg off
     let made = dem_values(&TINY.case(&[], 0.15), TINY.protocol(), &conditions, 1);
     let values = [
-        (made[0].0 * 1.1, Some(made[0].1 + 4.0)),
-        (made[1].0 * 0.95, Some(made[1].1 - 4.0)),
+        (made[0].power_w * 1.1, Some(made[0].bulk[0] + 4.0)),
+        (made[1].power_w * 0.95, Some(made[1].bulk[0] - 4.0)),
     ];
     let measured = write(dir.path(), "measured.csv", &table(&conditions, &values));
     let case = write(dir.path(), "case.toml", &TINY.case(&[], 0.15));
@@ -305,13 +357,17 @@ fn validation_reports_every_row_and_the_rms_they_imply() {
 
 /// The conditions of the diagnosis tables in `mill`: id, ball mass [kg], speed [rpm] (two
 /// speeds, two fillings).
-fn diagnosis_conditions(mill: Mill) -> [Condition; 3] {
+fn diagnosis_conditions(mill: Mill) -> Vec<Condition> {
     let charge = mill.charge_kg();
-    [
+    let mut conditions = vec![
         ("j-75", charge, 75.0),
         ("j-95", charge, 95.0),
         ("half-85", 0.5 * charge, 85.0),
-    ]
+    ];
+    if mill.four_conditions {
+        conditions.push(("half-95", 0.5 * charge, 95.0));
+    }
+    conditions
 }
 
 /// A hidden effect and its size.
@@ -370,22 +426,29 @@ fn hidden_table(mill: Mill, hidden: Hidden, seed: u64, store: &mut MemoryStore) 
         seed,
         store,
     );
-    let values: Vec<(f64, Option<f64>)> = made
+    let values: Vec<(f64, Option<f64>, Option<f64>)> = made
         .iter()
         .zip(&run_at)
-        .map(|(&(power, bulk, wall), c)| match hidden {
-            Hidden::NoLoadTorque(t) => (power + t * c.2 * std::f64::consts::PI / 30.0, Some(bulk)),
-            Hidden::CameraShoulder => (power, Some(wall)),
-            _ => (power, Some(bulk)),
+        .map(|(v, c)| {
+            let power = match hidden {
+                Hidden::NoLoadTorque(t) => v.power_w + t * c.2 * std::f64::consts::PI / 30.0,
+                _ => v.power_w,
+            };
+            let [shoulder, toe] = match hidden {
+                Hidden::CameraShoulder => v.end_wall,
+                _ => v.bulk,
+            };
+            (power, Some(shoulder), mill.with_toe.then_some(toe))
         })
         .collect();
-    table(&conditions, &values)
+    table_with_toe(&conditions, &values)
 }
 
 /// The diagnosis of `hidden`'s table in `mill`, made with seed `table_seed`, with
-/// `candidates`: the effect named and the parameters of the first effect found. Runs are taken from and kept in `store`:
-/// the tables of one matrix share their baseline and candidate runs (the same case and
-/// seeds give the same run), so only the tables' own runs and the verifications differ.
+/// `candidates`: the effect named and the parameters of the first effect found. Runs
+/// are taken from and kept in `store`: the tables of one matrix share their baseline
+/// and candidate runs (the same case and seeds give the same run), so only the tables'
+/// own runs and the verifications differ.
 fn diagnosis_of(
     mill: Mill,
     hidden: Hidden,
@@ -478,8 +541,13 @@ fn confusion_in(mill: Mill, cases: &[Hidden], table_seed: u64) {
             std::fs::write(p, serde_json::to_string(&store.runs()).unwrap()).unwrap();
             let dir = p.with_extension("diagnoses");
             std::fs::create_dir_all(&dir).unwrap();
-            let name = format!("{}-{table_seed}-{hidden:?}", mill.balls)
-                .replace(['(', ')', '.', '"', ',', ' '], "_");
+            let name = format!(
+                "{}-{}c{}-{table_seed}-{hidden:?}",
+                mill.balls,
+                diagnosis_conditions(mill).len(),
+                if mill.with_toe { "-toe" } else { "" }
+            )
+            .replace(['(', ')', '.', '"', ',', ' '], "_");
             std::fs::write(
                 dir.join(name + ".json"),
                 serde_json::to_string_pretty(&d).unwrap(),
@@ -560,6 +628,20 @@ fn confusion_long_mill() {
 #[ignore]
 fn confusion_long_mill_held_out() {
     confusion_in(LONG, &HELD_OUT, 91);
+}
+
+/// The held-out matrix in the 600-ball mill with a fourth condition.
+#[test]
+#[ignore]
+fn confusion_long_mill_four_conditions() {
+    confusion_in(LONG_FOUR, &HELD_OUT, 91);
+}
+
+/// The held-out matrix in the 600-ball mill with the toe measured.
+#[test]
+#[ignore]
+fn confusion_long_mill_with_toe() {
+    confusion_in(LONG_TOE, &HELD_OUT, 91);
 }
 
 /// The held-out matrix in the tiny mill.
