@@ -1439,3 +1439,72 @@ fn describe(work: &Work, baseline: &Model) -> Vec<String> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One condition's values with power `p` and bulk shoulder `s`.
+    fn values(p: f64, s: f64) -> Vec<ConditionValues> {
+        vec![ConditionValues {
+            power_w: p,
+            bulk: [Some(s), None],
+            end_wall: [None, None],
+            omega_rad_s: 8.0,
+            runs: 1,
+        }]
+    }
+
+    fn base() -> Model {
+        Model {
+            values: values(0.0, 0.0),
+            variance_factor: vec![0.25],
+            camera: false,
+            loss: (0.0, 0.0),
+            interpolation: None,
+        }
+    }
+
+    #[test]
+    fn the_interpolation_is_exact_for_a_quadratic_at_any_three_nodes() {
+        let f = |u: f64| 2.0 - 0.5 * u + 0.3 * u * u;
+        let g = |u: f64| 150.0 + 4.0 * u;
+        let u = [-1.0, 0.4, 2.5];
+        let nodes = Nodes {
+            u,
+            values: u.map(|x| values(f(x), g(x))),
+            runs: [1.0, 4.0, 1.0],
+        };
+        for x in [-2.0, -0.3, 1.1, 3.0] {
+            let m = nodes.model_at(&base(), x);
+            assert!((m.values[0].power_w - f(x)).abs() < 1e-12);
+            assert!((m.values[0].bulk[0].unwrap() - g(x)).abs() < 1e-12);
+            assert_eq!(m.values[0].bulk[1], None);
+            // weighed with one direct run's noise, whatever the distance from the nodes
+            assert_eq!(m.variance_factor, vec![1.0]);
+        }
+        // at a node the variance is that node's: 1 / runs
+        assert!((nodes.variance_factor(0.4) - 0.25).abs() < 1e-12);
+        assert!((nodes.variance_factor(-1.0) - 1.0).abs() < 1e-12);
+        // beyond them it grows: at 4 the weights are 54/49, -125/49 and 120/49, so
+        // 2916/2401 + 15625/(4 2401) + 14400/2401 = 8.8389
+        assert!((nodes.variance_factor(4.0) - 8.838921282798832).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_new_node_keeps_the_two_nearest_that_are_at_least_the_spacing_away() {
+        let nodes = Nodes {
+            u: [-1.0, 0.0, 1.0],
+            values: [values(1.0, 0.0), values(2.0, 0.0), values(3.0, 0.0)],
+            runs: [1.0, 4.0, 1.0],
+        };
+        // 1.8: the nearest two are 1 and 0
+        let n = nodes.around(1.8, values(9.0, 0.0));
+        assert_eq!(n.u, [0.0, 1.0, 1.8]);
+        assert_eq!(n.runs, [4.0, 1.0, 1.0]);
+        assert_eq!(n.values[2][0].power_w, 9.0);
+        // -0.7 is within MIN_NODE_SPACING of -1, which is then left out
+        let n = nodes.around(-0.7, values(9.0, 0.0));
+        assert_eq!(n.u, [-0.7, 0.0, 1.0]);
+    }
+}
