@@ -693,8 +693,13 @@ fn found(
             .filter(|c| !c.verdict.starts_with("not applicable"))
             .filter(|c| !same_effect(&c.effect, &r.effect))
             .filter(|c| c.score - r.score < AMBIGUITY_MARGIN)
-            .map(|c| c.effect.clone())
-            .collect(),
+            .fold(Vec::<String>::new(), |mut named, c| {
+                // one name per effect: the constant loss stands for the speed-dependent
+                if !named.iter().any(|n| same_effect(n, &c.effect)) {
+                    named.push(c.effect.clone());
+                }
+                named
+            }),
     }
 }
 
