@@ -1016,10 +1016,7 @@ fn boundary_candidate(
         Err(e) => return Ok(not_applicable(work, c, base, e)),
     };
     let mut model = base.clone();
-    model.values = records
-        .iter()
-        .map(|r| ConditionValues::of(std::slice::from_ref(r)))
-        .collect();
+    model.values = single_runs(&records);
     model.variance_factor = vec![1.0; records.len()];
     let mut r = result(work, c, &model, Vec::new());
     r.verified = Some(true);
@@ -1322,7 +1319,12 @@ fn verify_best(work: &mut Work, out: &mut [(CandidateResult, Model)]) -> Result<
             .interpolation
             .clone()
             .expect("an interpolated candidate");
-        let base = &out[i].1;
+        // the candidate's model without its interpolation: the grid's models and the
+        // verified one are made from it, and need not carry the nodes along
+        let base = Model {
+            interpolation: None,
+            ..out[i].1.clone()
+        };
         let run_at = |work: &mut Work, u: f64| {
             let u = (u * 1e4).round() / 1e4;
             work.run_variant(
@@ -1341,17 +1343,16 @@ fn verify_best(work: &mut Work, out: &mut [(CandidateResult, Model)]) -> Result<
             (first, out[i].0.parameters[0].clone())
         } else {
             let refined = nodes.around(u, first.clone());
-            let (u2, est, _) = grid_fit(work, &axis, base, &refined);
+            let (u2, est, _) = grid_fit(work, &axis, &base, &refined);
             if (u2 - u).abs() > REFINE_STEP {
                 (run_at(work, u2)?, est)
             } else {
                 (first, est)
             }
         };
-        let mut model = out[i].1.clone();
+        let mut model = base;
         model.values = values;
         model.variance_factor = vec![1.0; model.values.len()];
-        model.interpolation = None;
         let mut r = result(work, c, &model, vec![est]);
         r.verified = Some(true);
         out[i] = (r, model);
