@@ -623,10 +623,11 @@ impl AustinModel {
             *pb = (brk.beta * u).exp();
         }
         for j in 0..n - 1 {
+            // D6 with docs/theory.md §6.3 (a)'s saturation: Phi_j = min(1, ...).
             let phi_j = if brk.delta == 0.0 {
                 brk.phi
             } else {
-                brk.phi * (-brk.delta * g.ln_parent[j]).exp()
+                (brk.phi * (-brk.delta * g.ln_parent[j]).exp()).min(1.0)
             };
             if !(0.0..=1.0).contains(&phi_j) {
                 return Err(ModelError::Breakage(format!(
@@ -1166,16 +1167,26 @@ mod tests {
         };
         let mut ws = model.workspace(&data);
         let mut out = Predictions::for_data(&data);
-        // Phi_j above 1 for the finest parents.
-        let e = model
+        // A delta that takes Phi_j above 1 for the finest parents saturates it there
+        // (docs/theory.md §6.3 (a)): a valid model, not an error.
+        model
             .predict(
                 &[0.9, 1.2, 2.0, 2.8, 0.95, 0.8, 4.0, 0.5],
                 &data,
                 &mut ws,
                 &mut out,
             )
+            .unwrap();
+        // Phi itself outside [0, 1].
+        let e = model
+            .predict(
+                &[0.9, 1.2, 2.0, 2.8, 1.3, 0.8, 4.0, 0.5],
+                &data,
+                &mut ws,
+                &mut out,
+            )
             .unwrap_err();
-        assert!(e.to_string().contains("Phi_j"), "{e}");
+        assert!(e.to_string().contains("phi"), "{e}");
         // Swapped branches.
         let e = model
             .predict(

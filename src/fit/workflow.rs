@@ -918,7 +918,8 @@ fn backcalc_model(
         starts.push(layout.default_values());
     }
     // A non-normalisable fit starts from the normalisable optimum too, so it can never end
-    // worse than the model it extends (Phi_j <= 1 walls off much of the delta axis).
+    // worse than the model it extends (where Phi_j saturates at 1 the delta axis is flat
+    // for the fine parents, and a start far from the optimum can stall there).
     let delta_free = layout
         .index_of("delta")
         .is_some_and(|k| !layout.parameters()[k].fixed);

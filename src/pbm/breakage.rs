@@ -8,7 +8,7 @@
 //!   conserves mass.
 //! - [`AustinBreakage`] is Austin's D6,
 //!   `B_ij = Phi_j (s_{i-1}/s_j)^gamma + (1 - Phi_j)(s_{i-1}/s_j)^beta`,
-//!   `Phi_j = Phi (s_j/s_1)^(-delta)`; `delta = 0` is the normalisable case.
+//!   `Phi_j = min(1, Phi (s_j/s_1)^(-delta))`; `delta = 0` is the normalisable case.
 //!
 //! [`BreakageMatrix`] holds a validated `B` and `b`. It refuses (never renormalises)
 //! anything that is not a distribution: `B` outside [0, 1], `B` increasing down a column,
@@ -48,12 +48,14 @@ impl AustinBreakage {
     }
 
     /// `Phi_j` of the parent class retained on sieve `parent_sieve_mm`, given the coarsest
-    /// sieve `top_sieve_mm` (`s_1`).
+    /// sieve `top_sieve_mm` (`s_1`): `min(1, Phi (s_j/s_1)^-delta)` (docs/theory.md §6.3
+    /// (a)). The saturation at 1 (every fragment on the fine branch) is reached over the
+    /// fine parents when `delta > 0` is strong.
     pub fn phi_for(&self, parent_sieve_mm: f64, top_sieve_mm: f64) -> f64 {
         if self.delta == 0.0 {
             self.phi
         } else {
-            self.phi * (parent_sieve_mm / top_sieve_mm).powf(-self.delta)
+            (self.phi * (parent_sieve_mm / top_sieve_mm).powf(-self.delta)).min(1.0)
         }
     }
 
@@ -419,15 +421,20 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("negative"), "{e}");
-        // Phi_j above 1 with a strong delta.
-        let e = AustinBreakage {
+        // A strong delta saturates Phi_j at 1: the finest parent's B is then the fine
+        // branch alone, (s_{i-1}/s_j)^gamma.
+        let strong = AustinBreakage {
             delta: 2.0,
             ..AustinBreakage::normalisable(0.8, 1.0, 4.0)
-        }
-        .matrix(&c)
-        .unwrap_err()
-        .to_string();
-        assert!(e.contains("Phi_j"), "{e}");
+        };
+        let s = c.sieves_mm();
+        let j = c.n_classes() - 2;
+        assert_eq!(strong.phi_for(s[j], s[0]), 1.0);
+        assert!(strong.phi_for(s[0], s[0]) == 0.8);
+        let m = strong.matrix(&c).unwrap();
+        let column = m.cumulative_column(j);
+        let ratio = c.upper_size_mm(j + 1) / s[j];
+        assert!((column[0] - ratio.powf(1.0)).abs() < 1e-15, "{column:?}");
     }
 
     #[test]
