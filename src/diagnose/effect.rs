@@ -19,8 +19,11 @@
 //! | `fines_cushioning` | `S_i(t) = S_i / (1 + c F(t))`, `F` = fraction passing the finest sieve | `c` |
 //! | `rate_relaxation` (a form of `fines_cushioning`) | every rate times `kappa(t) = kappa_inf + (1 - kappa_inf) exp(-t / tau)`, solved in false time | `kappa_inf`, `tau` |
 //! | `strength_distribution` | every class holds a weak share `f` breaking `rho` times faster than the rest (initial mean rate kept) | `f`, `rho` |
+//! | `three_populations` (a form of `strength_distribution`) | a fast, a middle and a slow population in every class (shares `f_fast` and `f_slow` of the rest, rate ratios `rho_fast` and `rho_slow`, initial mean rate kept) | `f_fast`, `f_slow`, `rho_fast`, `rho_slow` |
 //! | `rate_distribution` (a form of `strength_distribution`) | the rates within every class gamma-distributed around `S_i` ([`crate::pbm::effects::gamma_rate_multipliers`]), progeny inheriting their parent's strength | `cv` |
+//! | `lognormal_rates` (a form of `strength_distribution`) | the rates within every class log-normal around `S_i` ([`crate::pbm::effects::lognormal_rate_multipliers`]), progeny inheriting their parent's strength | `sigma_ln` |
 //! | `non_normalizable_breakage` | D6 with `Phi_j = Phi (s_j/s_1)^-delta` | `delta` |
+//! | `parent_gamma` (a form of `non_normalizable_breakage`) | D6 with `gamma_j = gamma (s_j/s_1)^-delta_gamma`, the fine branch following the parent's size | `delta_gamma` |
 //! | `coarse_abnormal_breakage` | D5's coarse-size factor `1 / (1 + (x/mu)^Lambda)` | `mu`, `lambda` |
 //! | `selection_shape` | a free-form rate per class held smooth by D23's roughness penalty (weight [`SHAPE_SMOOTHNESS`]) instead of D5 | one rate per reference class, replacing `a`, `alpha` (and `mu`, `lambda`) |
 //! | `per_parent_breakage` | every feed class of the mono-sized tests its own D6 (the thesis's per-class table), the other parents sharing one | `phi_k`, `gamma_k`, `beta_k` per feed class |
@@ -33,9 +36,10 @@ use crate::fit::data::FitData;
 use crate::fit::model::{AustinModel, SelectionForm};
 use crate::fit::params::{Parameter, Transform};
 use crate::pbm::batch::BatchGrinding;
+use crate::pbm::breakage::{AustinBreakage, BreakageFunction, BreakageMatrix};
 use crate::pbm::effects::{
-    gamma_rate_multipliers, relaxing_false_time_min, ChippingGrinding, CushionedGrinding,
-    FalseTimeGrinding, FirstOrder, MixtureGrinding, TwoStrengthGrinding,
+    gamma_rate_multipliers, lognormal_rate_multipliers, relaxing_false_time_min, ChippingGrinding,
+    CushionedGrinding, FalseTimeGrinding, FirstOrder, MixtureGrinding, TwoStrengthGrinding,
 };
 use crate::pbm::false_time::Population;
 use crate::sizes::SizeClasses;
@@ -54,6 +58,19 @@ pub enum Scope {
 /// What an effect does to the kinetics of D1 (steps 2-4 of [`crate::diagnose::model`]). `values` are
 /// the natural values of the effect's own parameters ([`Effect::parameters`]).
 pub trait Kinetics: Sync {
+    /// A breakage matrix on `classes` in place of D6's, given the base model's D6 `base`
+    /// (natural values, `Phi_j` referred to `top_sieve_mm`, the coarsest sieve of the
+    /// reference series \[mm\]); `None` (the default) keeps D6's.
+    fn breakage(
+        &self,
+        _values: &[f64],
+        _base: &AustinBreakage,
+        _classes: &SizeClasses,
+        _top_sieve_mm: f64,
+    ) -> Result<Option<BreakageMatrix>, ModelError> {
+        Ok(None)
+    }
+
     /// Changes the linear system (rates and progeny) on `classes`.
     fn modify_system(
         &self,
@@ -161,8 +178,11 @@ pub fn all_effects() -> Vec<&'static dyn Effect> {
         &FinesCushioning,
         &RateRelaxation,
         &StrengthDistribution,
+        &ThreePopulations,
         &RateDistribution,
+        &LognormalRates,
         &NonNormalizableBreakage,
+        &ParentGamma,
         &CoarseAbnormalBreakage,
         &Chipping,
         &BlendInteraction,
@@ -445,6 +465,161 @@ impl Effect for StrengthDistribution {
     }
 }
 
+/// `three_populations`: the discrete strength distribution one step beyond
+/// [`StrengthDistribution`]: every class holds a fast, a middle and a slow population,
+/// the fast share `f_fast`, the slow share `f_slow` of the rest, their rates `rho_fast`
+/// times the middle's and the middle's `rho_slow` times the slow one's, scaled so the
+/// initial mean rate is the base `S_i`; progeny inherit their parent's strength.
+///
+/// Three free nodes and weights follow the survival curve of any strength distribution
+/// over a batch test's times closely (a three-point Gauss rule of the distribution keeps
+/// its first five moments), so this is the form that still fits when the distribution is
+/// neither two populations nor a gamma or a log-normal. It generalises the two
+/// populations (`rho_fast` or `rho_slow` = 1), which it must beat to be named.
+#[derive(Debug, Clone, Copy)]
+pub struct ThreePopulations;
+
+impl ThreePopulations {
+    /// `(share, rate factor)` of the fast, middle and slow populations for the natural
+    /// values `[f_fast, f_slow, rho_fast, rho_slow]`, the mean factor 1.
+    fn multipliers(values: &[f64]) -> Result<[(f64, f64); 3], ModelError> {
+        let (f_fast, f_slow, rho_fast, rho_slow) = (values[0], values[1], values[2], values[3]);
+        let share_ok = |f: f64| f > 0.0 && f < 1.0;
+        let ratio_ok = |r: f64| r >= 1.0 && r.is_finite();
+        if !(share_ok(f_fast) && share_ok(f_slow) && ratio_ok(rho_fast) && ratio_ok(rho_slow)) {
+            return Err(ModelError::Selection(format!(
+                "shares f_fast = {f_fast}, f_slow = {f_slow} must be in (0, 1) and the rate \
+                 ratios rho_fast = {rho_fast}, rho_slow = {rho_slow} >= 1"
+            )));
+        }
+        let fast = f_fast;
+        let slow = (1.0 - f_fast) * f_slow;
+        let middle = 1.0 - fast - slow;
+        let m_slow = 1.0 / (fast * rho_fast * rho_slow + middle * rho_slow + slow);
+        Ok([
+            (fast, m_slow * rho_fast * rho_slow),
+            (middle, m_slow * rho_slow),
+            (slow, m_slow),
+        ])
+    }
+}
+
+impl Kinetics for ThreePopulations {
+    fn populations(
+        &self,
+        values: &[f64],
+        populations: &mut Vec<Population>,
+    ) -> Result<(), ModelError> {
+        split_populations(populations, &Self::multipliers(values)?);
+        Ok(())
+    }
+}
+
+/// Hidden in synthetic data as: `f_fast` in [0.15, 0.4], `f_slow` in [0.25, 0.6], both
+/// rate ratios in [2.5, 6], on a random base ore.
+impl HiddenEffect for ThreePopulations {
+    fn identifier(&self) -> &'static str {
+        "three_populations"
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        let ore = draw.ore(false);
+        let system = ore.system(draw.classes())?;
+        let values = [
+            draw.uniform(0.15, 0.4),
+            draw.uniform(0.25, 0.6),
+            draw.uniform(2.5, 6.0),
+            draw.uniform(2.5, 6.0),
+        ];
+        let multipliers = Self::multipliers(&values)?;
+        let model = MixtureGrinding::scaled(&system, &multipliers)?;
+        Ok(Hidden::Ore {
+            ore,
+            model: Box::new(model),
+            parameters: format!(
+                "f_fast = {:.6}\nf_slow = {:.6}\nrho_fast = {:.6}\nrho_slow = {:.6}\n",
+                values[0], values[1], values[2], values[3]
+            ),
+        })
+    }
+}
+
+impl Effect for ThreePopulations {
+    fn explanation(&self) -> &'static str {
+        "the particles of a size class differ in strength, in a way neither two populations \
+         nor a smooth gamma or log-normal spread describes: three populations (fast, middle, \
+         slow) follow the survivors' ever slower breakage"
+    }
+    fn extension(&self) -> &'static str {
+        "w = sum_k q_k w(m_k S, t) over a fast, a middle and a slow population, \
+         m_fast = rho_fast m_mid, m_mid = rho_slow m_slow, sum_k q_k m_k = 1"
+    }
+    /// Three populations are the strength distribution's form (a) with one more node.
+    fn family(&self) -> &'static str {
+        HiddenEffect::identifier(&StrengthDistribution)
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::two_slopes(evidence)
+    }
+    fn generalises(&self, other: &str) -> bool {
+        other == HiddenEffect::identifier(&StrengthDistribution)
+    }
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        let share = |name, description, start, range| {
+            Parameter::new(
+                name,
+                "-",
+                description,
+                Transform::Logistic { lo: 0.0, hi: 1.0 },
+                start,
+                range,
+            )
+        };
+        let ratio = |name, description| {
+            Parameter::new(
+                name,
+                "-",
+                description,
+                Transform::LogLogistic { lo: 1.0, hi: 200.0 },
+                3.0,
+                (1.5, 8.0),
+            )
+        };
+        vec![
+            share(
+                "f_fast",
+                "mass share of the fast particles in every class",
+                0.3,
+                (0.1, 0.5),
+            ),
+            share(
+                "f_slow",
+                "mass share of the slow particles in the rest of every class",
+                0.4,
+                (0.15, 0.7),
+            ),
+            ratio(
+                "rho_fast",
+                "rate of the fast particles over that of the middle ones",
+            ),
+            ratio(
+                "rho_slow",
+                "rate of the middle particles over that of the slow ones",
+            ),
+        ]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![
+            ("f_fast", 0.3),
+            ("f_slow", 0.4),
+            ("rho_fast", 1.0),
+            ("rho_slow", 1.0),
+        ]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
+    }
+}
+
 /// `rate_distribution`: a continuous distribution of strength, the rates of the
 /// particles of every class gamma-distributed around the class's `S_i` with coefficient
 /// of variation `cv` (docs/theory.md §6.2 (c)), progeny inheriting their parent's
@@ -517,6 +692,83 @@ impl Effect for RateDistribution {
     }
 }
 
+/// `lognormal_rates`: a continuous distribution of strength, the rates of the particles
+/// of every class log-normally distributed around the class's `S_i` with a standard
+/// deviation `sigma_ln` of the log rate (docs/theory.md §6.2 (c); the shape of Tavares and
+/// King's fracture-energy distributions, D18, carried over to rates), progeny inheriting
+/// their parent's strength: the charge is
+/// [`crate::pbm::effects::LOGNORMAL_RATE_NODES`] populations of the Gauss-Hermite rule,
+/// the initial mean rate kept. Its tails differ from those of the gamma of
+/// [`RateDistribution`]: more fast particles, and no pile-up of nearly unbreakable ones.
+#[derive(Debug, Clone, Copy)]
+pub struct LognormalRates;
+
+impl Kinetics for LognormalRates {
+    fn populations(
+        &self,
+        values: &[f64],
+        populations: &mut Vec<Population>,
+    ) -> Result<(), ModelError> {
+        split_populations(populations, &lognormal_rate_multipliers(values[0])?);
+        Ok(())
+    }
+}
+
+/// Hidden in synthetic data as: `sigma_ln` in [0.4, 0.9], on a random base ore (the
+/// held-out form `strength_distribution / lognormal` of [`crate::synth::forms`] draws
+/// [0.7, 1.2] with a five-node rule).
+impl HiddenEffect for LognormalRates {
+    fn identifier(&self) -> &'static str {
+        "lognormal_rates"
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        let ore = draw.ore(false);
+        let system = ore.system(draw.classes())?;
+        let sigma = draw.uniform(0.4, 0.9);
+        let model = MixtureGrinding::scaled(&system, &lognormal_rate_multipliers(sigma)?)?;
+        Ok(Hidden::Ore {
+            ore,
+            model: Box::new(model),
+            parameters: format!("distribution = \"lognormal rates\"\nsigma_ln = {sigma:.6}\n"),
+        })
+    }
+}
+
+impl Effect for LognormalRates {
+    fn explanation(&self) -> &'static str {
+        "the particles of a size class differ in strength continuously, their strengths \
+         log-normal as measured fracture energies are: the weakest break first, so the \
+         survivors break ever slower and the first-order plot curves from the start"
+    }
+    fn extension(&self) -> &'static str {
+        "w = sum_k q_k w(m_k S, t), (q_k, m_k) the 8-node Gauss-Hermite rule of a log-normal \
+         of mean 1 and log standard deviation sigma_ln"
+    }
+    /// A continuous distribution of rates is the strength distribution's form (c) (§6.2).
+    fn family(&self) -> &'static str {
+        HiddenEffect::identifier(&StrengthDistribution)
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        signature::two_slopes(evidence)
+    }
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        vec![Parameter::new(
+            "sigma_ln",
+            "-",
+            "standard deviation of the log rates of the particles within a class",
+            Transform::LogLogistic { lo: 1e-3, hi: 3.0 },
+            0.6,
+            (0.3, 1.3),
+        )]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("sigma_ln", 1e-3)]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
+    }
+}
+
 /// `non_normalizable_breakage`: the progeny distribution changes with parent size,
 /// `Phi_j = Phi (s_j/s_1)^-delta` in D6.
 #[derive(Debug, Clone, Copy)]
@@ -562,6 +814,124 @@ impl Effect for NonNormalizableBreakage {
     }
     fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
         vec![("delta", 0.0)]
+    }
+}
+
+/// `parent_gamma`, a form of `non_normalizable_breakage` (docs/theory.md §6.3 (b)): the
+/// fine-branch exponent of D6 follows the parent's size, `gamma_j = gamma
+/// (s_j/s_1)^-delta_gamma`, `Phi` and `beta` shared. A positive slope steepens the fine
+/// branch for finer parents (the thesis's per-class malachite table: `delta_gamma` about
+/// 0.16).
+///
+/// The same law on `beta` (form (b)'s other half) is not a candidate: it moves only the
+/// fragments just below the parent, and on four-feed data at slopes of 0.15-0.3 it was
+/// found in 7 of 20 cases (13 within the noise), too weak for this design.
+#[derive(Debug, Clone, Copy)]
+pub struct ParentGamma;
+
+impl ParentGamma {
+    /// D6 of the parent on sieve `s_j` [mm] with slope `delta_gamma` [-].
+    fn of_parent(base: &AustinBreakage, delta_gamma: f64, s_j: f64, s_1: f64) -> AustinBreakage {
+        AustinBreakage {
+            phi: base.phi_for(s_j, s_1),
+            gamma: base.gamma * (s_j / s_1).powf(-delta_gamma),
+            beta: base.beta,
+            delta: 0.0,
+        }
+    }
+}
+
+impl Kinetics for ParentGamma {
+    fn breakage(
+        &self,
+        values: &[f64],
+        base: &AustinBreakage,
+        classes: &SizeClasses,
+        top_sieve_mm: f64,
+    ) -> Result<Option<BreakageMatrix>, ModelError> {
+        let n = classes.n_classes();
+        let s = classes.sieves_mm();
+        let mut columns = Vec::with_capacity(n - 1);
+        for j in 0..n - 1 {
+            let b = Self::of_parent(base, values[0], s[j], top_sieve_mm);
+            b.validate()?;
+            crate::fit::model::check_branch_order(&b)?;
+            columns.push(
+                (j + 1..n)
+                    .map(|i| b.cumulative_at(classes.upper_size_mm(i) / s[j], b.phi))
+                    .collect(),
+            );
+        }
+        BreakageFunction::Tabulated { columns }
+            .matrix(classes)
+            .map(Some)
+    }
+}
+
+/// Hidden in synthetic data as: `delta_gamma` in [0.1, 0.2] (`gamma_j` at most 2.6 times
+/// `gamma` over the generator's sieves, below its `beta`), on a random base ore (the
+/// held-out form `parent_gamma` of [`crate::synth::forms`] draws [0.08, 0.16] and caps
+/// `gamma_j` at 0.9 `beta`).
+impl HiddenEffect for ParentGamma {
+    fn identifier(&self) -> &'static str {
+        "parent_gamma"
+    }
+    fn hide(&self, draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+        let ore = draw.ore(false);
+        let classes = draw.classes().clone();
+        let delta_gamma = draw.uniform(0.1, 0.2);
+        let rates = ore.system(&classes)?.selection_rates().to_vec();
+        let matrix = self
+            .breakage(
+                &[delta_gamma],
+                &ore.breakage,
+                &classes,
+                classes.sieves_mm()[0],
+            )?
+            .expect("a parent exponent makes its matrix");
+        Ok(Hidden::Ore {
+            ore,
+            model: Box::new(FirstOrder(BatchGrinding::new(rates, matrix)?)),
+            parameters: format!("delta_gamma = {delta_gamma:.6}\n"),
+        })
+    }
+}
+
+impl Effect for ParentGamma {
+    fn explanation(&self) -> &'static str {
+        "the fine fragments' size distribution changes with the parent's size: the fine \
+         branch of B is steeper for fine parents than for coarse ones"
+    }
+    fn extension(&self) -> &'static str {
+        "D6 with gamma_j = gamma (s_j/s_1)^-delta_gamma"
+    }
+    /// A breakage function that changes with parent size is non-normalisable (§6.3).
+    fn family(&self) -> &'static str {
+        HiddenEffect::identifier(&NonNormalizableBreakage)
+    }
+    fn signature(&self, evidence: &Evidence<'_>) -> Signature {
+        NonNormalizableBreakage.signature(evidence)
+    }
+    fn applies_to(&self, model: &AustinModel, effects: &[&str]) -> bool {
+        model.own_breakage == 0
+            && !model.fit_delta
+            && !effects.contains(&HiddenEffect::identifier(self))
+    }
+    fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
+        vec![Parameter::new(
+            "delta_gamma",
+            "-",
+            "slope of ln gamma_j against ln(1 / s_j): how D6's fine branch follows the parent size",
+            Transform::Logistic { lo: -1.0, hi: 1.0 },
+            0.0,
+            (-0.2, 0.2),
+        )]
+    }
+    fn null_values(&self, _data: &FitData) -> Vec<(&'static str, f64)> {
+        vec![("delta_gamma", 0.0)]
+    }
+    fn kinetics(&self) -> Option<&dyn Kinetics> {
+        Some(self)
     }
 }
 
@@ -939,5 +1309,66 @@ mod tests {
         assert!(StrengthDistribution
             .populations(&[1.2, 5.0], &mut p)
             .is_err());
+    }
+
+    /// Three populations keep the mean rate and their ratios, and with `rho_fast = 1` they
+    /// are the two populations of `strength_distribution` (the special case it must beat).
+    #[test]
+    fn three_populations_keep_the_mean_rate_and_nest_two() {
+        let whole = || vec![Population::WHOLE];
+        let mut three = whole();
+        ThreePopulations
+            .populations(&[0.2, 0.5, 4.0, 3.0], &mut three)
+            .unwrap();
+        let shares: f64 = three.iter().map(|q| q.share).sum();
+        let mean: f64 = three.iter().map(|q| q.share * q.rate_factor).sum();
+        assert!((shares - 1.0).abs() < 1e-15 && (mean - 1.0).abs() < 1e-14);
+        assert!((three[0].rate_factor / three[1].rate_factor - 4.0).abs() < 1e-12);
+        assert!((three[1].rate_factor / three[2].rate_factor - 3.0).abs() < 1e-12);
+        assert!((three[2].share - 0.8 * 0.5).abs() < 1e-15);
+        // rho_fast = 1: a weak share 1 - (1 - f_fast) f_slow = 0.6 at rho = rho_slow.
+        let mut merged = whole();
+        ThreePopulations
+            .populations(&[0.2, 0.5, 1.0, 3.0], &mut merged)
+            .unwrap();
+        let mut two = whole();
+        StrengthDistribution
+            .populations(&[0.6, 3.0], &mut two)
+            .unwrap();
+        assert!((merged[0].rate_factor - two[0].rate_factor).abs() < 1e-14);
+        assert!((merged[0].share + merged[1].share - two[0].share).abs() < 1e-15);
+        assert!((merged[2].rate_factor - two[1].rate_factor).abs() < 1e-14);
+        assert!(ThreePopulations
+            .populations(&[0.2, 0.5, 0.9, 3.0], &mut whole())
+            .is_err());
+        assert!(ThreePopulations.generalises("strength_distribution"));
+    }
+
+    /// `parent_gamma` at slope 0 is D6 itself; at a slope, every parent's column is D6
+    /// with its own `gamma (s_j/s_1)^-delta_gamma`, and a swapped pair of branches is
+    /// refused.
+    #[test]
+    fn parent_gamma_moves_the_fine_branch_of_d6_per_parent() {
+        let classes = crate::synth::hidden::hidden_classes();
+        let base = AustinBreakage::normalisable(0.6, 0.9, 4.0);
+        let s = classes.sieves_mm();
+        let d6 = base.matrix(&classes).unwrap();
+        let at = |slope: f64| ParentGamma.breakage(&[slope], &base, &classes, s[0]);
+        let flat = at(0.0).unwrap().unwrap();
+        let n = classes.n_classes();
+        for j in 0..n - 1 {
+            for i in j + 1..n {
+                assert!((flat.cumulative(i, j) - d6.cumulative(i, j)).abs() < 1e-15);
+            }
+        }
+        let m = at(0.15).unwrap().unwrap();
+        let (j, i) = (6, 9);
+        let own = AustinBreakage::normalisable(0.6, 0.9 * (s[j] / s[0]).powf(-0.15), 4.0);
+        let expected = own.cumulative_at(classes.upper_size_mm(i) / s[j], 0.6);
+        assert!((m.cumulative(i, j) - expected).abs() < 1e-14);
+        assert!((m.cumulative(i, j) - d6.cumulative(i, j)).abs() > 1e-3);
+        // gamma_j reaching beta over the fine parents.
+        let e = at(0.9).unwrap_err();
+        assert!(e.to_string().contains("gamma"), "{e}");
     }
 }

@@ -7,8 +7,11 @@
 //! 1. **The D5/D6 forms** ([`Effect::configure`]): the coarse-size maximum of D5
 //!    (`coarse_abnormal_breakage`) or the non-normalisable `delta` of D6
 //!    (`non_normalizable_breakage`). The parameters are then the base model's.
-//! 2. **The linear system** ([`Kinetics::modify_system`](crate::diagnose::effect::Kinetics::modify_system)): rates and progeny of D1 as a
-//!    whole, e.g. surface breakage that adds a chipping rate and sends the chips to the
+//! 2. **The progeny and the linear system**: a breakage matrix in place of D6's
+//!    ([`Kinetics::breakage`](crate::diagnose::effect::Kinetics::breakage)), e.g. a
+//!    fine-branch exponent that follows the parent's size (`parent_gamma`); then the
+//!    rates and progeny of D1 as a whole
+//!    ([`Kinetics::modify_system`](crate::diagnose::effect::Kinetics::modify_system)), e.g. surface breakage that adds a chipping rate and sends the chips to the
 //!    finest classes (`chipping`).
 //! 3. **Sub-populations** ([`Kinetics::populations`](crate::diagnose::effect::Kinetics::populations)): the charge is a mixture of
 //!    populations `p` with mass shares `q_p` whose rates are all `m_p` times the system's
@@ -35,7 +38,7 @@ use crate::fit::data::FitData;
 use crate::fit::model::{AustinModel, ForwardModel, Predictions};
 use crate::fit::params::Parameter;
 use crate::fit::uncertainty::Flag;
-use crate::pbm::batch::Accuracy;
+use crate::pbm::batch::{Accuracy, BatchGrinding};
 use crate::pbm::false_time::{Population, PopulationGrinding, PopulationWorkspace};
 
 /// Austin's model with effects stacked on it (see the module docs).
@@ -163,9 +166,18 @@ impl ForwardModel for EffectModel<'_> {
                 kin.populations(own(k), &mut ws.populations)?;
             }
         }
+        let d6 = self.base.breakage_params(base_values);
+        let top_sieve_mm = data.reference.sieves_mm()[0];
         for (c, classes) in data.class_sets.iter().enumerate() {
             let n = classes.n_classes();
             let mut system = self.base.batch(base_values, classes, &data.reference)?;
+            for (k, e) in self.effects.iter().enumerate() {
+                if let Some(kin) = e.kinetics() {
+                    if let Some(m) = kin.breakage(own(k), &d6, classes, top_sieve_mm)? {
+                        system = BatchGrinding::new(system.selection_rates().to_vec(), m)?;
+                    }
+                }
+            }
             let mut weights = vec![0.0; n];
             let mut slowdown = false;
             for (k, e) in self.effects.iter().enumerate() {

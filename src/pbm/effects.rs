@@ -289,6 +289,33 @@ pub fn gamma_rate_multipliers(cv: f64) -> Result<Vec<(f64, f64)>, ModelError> {
         .ok_or_else(|| ModelError::Selection(format!("no gamma rule for cv = {cv}")))
 }
 
+/// Nodes of the Gauss-Hermite rule of [`lognormal_rate_multipliers`].
+pub const LOGNORMAL_RATE_NODES: usize = 8;
+
+/// A log-normal distribution of rates within every class (docs/theory.md §6.2 (c), the
+/// shape of Tavares and King's fracture-energy distributions carried over to rates):
+/// rate multipliers `exp(sigma_ln z)` with `z` standard normal, scaled to mean 1, as
+/// `(share, factor)` pairs of the [`LOGNORMAL_RATE_NODES`]-node Gauss-Hermite rule
+/// ([`crate::quadrature::lognormal_rule`]). `sigma_ln` [-] is the standard deviation of
+/// the log rate; the coefficient of variation is `sqrt(exp(sigma_ln^2) - 1)`.
+///
+/// Beside the gamma distribution of [`gamma_rate_multipliers`] of the same variance, the
+/// log-normal has a heavier tail of fast particles and no pile-up of nearly unbreakable
+/// ones near zero rate.
+pub fn lognormal_rate_multipliers(sigma_ln: f64) -> Result<Vec<(f64, f64)>, ModelError> {
+    if !(sigma_ln > 0.0 && sigma_ln.is_finite()) {
+        return Err(ModelError::Selection(format!(
+            "standard deviation of the log rates sigma_ln = {sigma_ln} must be > 0"
+        )));
+    }
+    Ok(
+        crate::quadrature::lognormal_rule(LOGNORMAL_RATE_NODES, sigma_ln)
+            .iter()
+            .map(|q| (q.weight, q.value))
+            .collect(),
+    )
+}
+
 /// Surface breakage (chipping, abrasion): every class except the pan loses mass at rate
 /// `chip_rate` [1/min] while its particles stay in the class; the chips land directly in
 /// the classes finer than `chip_size_mm`, distributed as a fine-branch power law
@@ -545,6 +572,22 @@ mod tests {
             assert!((var.sqrt() - cv).abs() < 1e-8, "cv {cv}: {}", var.sqrt());
         }
         assert!(gamma_rate_multipliers(0.0).is_err());
+        // The log-normal rule: mean 1 to round-off, and the variance of the log-normal,
+        // exp(sigma^2) - 1, to the 8-node rule's accuracy (it integrates exp(2 sigma z)
+        // exactly up to degree 15 of its Taylor series).
+        for sigma in [0.1, 0.7, 1.2] {
+            let m = lognormal_rate_multipliers(sigma).unwrap();
+            let mean: f64 = m.iter().map(|(w, f)| w * f).sum();
+            let var: f64 = m.iter().map(|(w, f)| w * (f - 1.0).powi(2)).sum();
+            let exact = (sigma * sigma).exp() - 1.0;
+            assert!((mean - 1.0).abs() < 1e-12, "sigma {sigma}: {mean}");
+            assert!(
+                ((var - exact) / exact).abs() < 2e-3,
+                "sigma {sigma}: {var} vs {exact}"
+            );
+        }
+        assert!(lognormal_rate_multipliers(0.0).is_err());
+        assert!(lognormal_rate_multipliers(f64::NAN).is_err());
     }
 
     /// A mixture of one population is D1; the top class of a gamma mixture decays as

@@ -32,13 +32,14 @@ pub struct SynthArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// For `hidden`: the effect to hide, `none` or any candidate of `grindkin diagnose`
-    /// (fines_cushioning, rate_relaxation, strength_distribution, rate_distribution,
-    /// non_normalizable_breakage, coarse_abnormal_breakage, chipping, blend_interaction,
+    /// (fines_cushioning, rate_relaxation, strength_distribution, three_populations,
+    /// rate_distribution, lognormal_rates, non_normalizable_breakage, parent_gamma,
+    /// coarse_abnormal_breakage, chipping, blend_interaction,
     /// selection_shape, per_parent_breakage).
     #[arg(long)]
     effect: Option<String>,
     /// For `hidden`: hide the effect in an independent formulation instead of the
-    /// diagnosis's own (time_factor, lognormal, saturating_phi, parent_gamma, sharp_step,
+    /// diagnosis's own (time_factor, lognormal, weibull, saturating_phi, parent_gamma, sharp_step,
     /// finest_classes, broken_power_law, per_parent_breakage; see synth::forms).
     #[arg(long)]
     form: Option<String>,
