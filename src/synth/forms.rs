@@ -11,6 +11,7 @@
 //! |---|---|---|
 //! | `fines_cushioning` | `time_factor` | every rate times `kappa(t) = 1 / (1 + c t / 10 min)`, `c` in [0.5, 2] (§6.1 (c)); solved exactly in the false time `theta = (10 / c) ln(1 + c t / 10)` (§2.5) |
 //! | `strength_distribution` | `lognormal` | five populations with rate multipliers log-normal around 1 (`sigma_ln` in [0.7, 1.2], Gauss-Hermite nodes, mean rate kept), progeny inheriting their parent's strength (§6.2 (c)) |
+//! | `strength_distribution` | `weibull` | eight populations with rate multipliers Weibull-distributed (shape `k` in [0.7, 1.5], coefficient of variation 1.46 to 0.68; Weibull's statistics of strength carried over to rates), mean rate kept, progeny inheriting their parent's strength: a continuous form **not in the candidate list** (neither gamma nor log-normal), to see how the diagnosis degrades |
 //! | `non_normalizable_breakage` | `saturating_phi` | `Phi_j = min(1, Phi (s_j/s_1)^-delta)`, `delta` in [0.3, 0.5], reaching 1 over the fine parents (§6.3 (a), the case the 35-case check of issue 13 confused) |
 //! | `non_normalizable_breakage` | `parent_gamma` | `gamma_j = gamma (s_j/s_1)^-delta_g`, `delta_g` in [0.08, 0.16]: the fine branch steepens for finer parents (§6.3 (b)) |
 //! | `coarse_abnormal_breakage` | `sharp_step` | D5's coarse factor with `Lambda` in [5, 9] and `mu` in [3, 4] mm: a step-like fall-off over the coarsest feed (§6.4 (b)) |
@@ -74,6 +75,11 @@ pub fn all_forms() -> Vec<Form> {
             effect: "strength_distribution",
             name: "lognormal",
             draw: lognormal_strength,
+        },
+        Form {
+            effect: "strength_distribution",
+            name: "weibull",
+            draw: weibull_strength,
         },
         Form {
             effect: "non_normalizable_breakage",
@@ -172,6 +178,33 @@ fn lognormal_strength(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
         format!(
             "distribution = \"lognormal rate multipliers, 5 populations\"\nsigma_ln = {sigma:.6}\n"
         ),
+    ))
+}
+
+/// Nodes of the Weibull strength form.
+const WEIBULL_NODES: usize = 8;
+
+/// Rate multipliers of mean 1 Weibull-distributed with shape `k`: `m = u^(1/k)` at the
+/// nodes `u` of the Gauss-Laguerre rule of the unit exponential (a Weibull variable to
+/// the power `k` is exponential), scaled to mean 1, as `(share, factor)` pairs.
+fn weibull_multipliers(k: f64) -> Vec<(f64, f64)> {
+    let rule = crate::quadrature::gamma_rule(WEIBULL_NODES, 1.0).expect("shape 1 is valid");
+    let raw: Vec<(f64, f64)> = rule
+        .iter()
+        .map(|q| (q.weight, q.value.powf(1.0 / k)))
+        .collect();
+    let mean: f64 = raw.iter().map(|(w, m)| w * m).sum();
+    raw.into_iter().map(|(w, m)| (w, m / mean)).collect()
+}
+
+fn weibull_strength(draw: &mut HiddenDraw<'_>) -> Result<Hidden, SolveError> {
+    let ore = draw.ore(false);
+    let system = ore.system(draw.classes())?;
+    let k = draw.uniform(0.7, 1.5);
+    Ok(ore_hiding(
+        ore,
+        Box::new(MixtureGrinding::scaled(&system, &weibull_multipliers(k))?),
+        format!("distribution = \"Weibull rate multipliers, 8 populations\"\nshape_k = {k:.6}\n"),
     ))
 }
 
@@ -355,5 +388,17 @@ mod tests {
             .map(|q| q.weight * (sigma * q.value).exp())
             .sum();
         assert!((m / (sigma * sigma / 2.0).exp() - 1.0).abs() < 1e-3, "{m}");
+        // The Weibull rule keeps the mean; its coefficient of variation is the Weibull's,
+        // sqrt(G(1 + 2/k) / G(1 + 1/k)^2 - 1): 1 at k = 1 (the exponential, exact for
+        // the rule) and 0.6790 at k = 1.5 (Abramowitz and Stegun's Gamma values), to 1 %
+        // there: u^(1/k) is no polynomial, so the eight-node rule is a close discrete
+        // stand-in for the Weibull, and that discrete mixture is what the data hide.
+        for (k, cv, tol) in [(1.0, 1.0, 1e-12), (1.5, 0.6790, 1e-2)] {
+            let m = weibull_multipliers(k);
+            let mean: f64 = m.iter().map(|(w, f)| w * f).sum();
+            let var: f64 = m.iter().map(|(w, f)| w * (f - 1.0).powi(2)).sum();
+            assert!((mean - 1.0).abs() < 1e-12, "k {k}: {mean}");
+            assert!((var.sqrt() - cv).abs() < tol, "k {k}: {}", var.sqrt());
+        }
     }
 }

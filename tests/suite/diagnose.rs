@@ -784,6 +784,8 @@ mod heldout {
         truth: &'static str,
         seed: u64,
         found: Vec<&'static str>,
+        /// The forms (candidate identifiers) of `found`.
+        forms: Vec<&'static str>,
         ratio: f64,
         baseline_rmse_pct: f64,
         final_rmse_pct: f64,
@@ -819,6 +821,7 @@ mod heldout {
             truth: family_of(source.truth()),
             seed,
             found: d.named(),
+            forms: d.identifiers(),
             ratio: d.final_rmse_pct / noise,
             baseline_rmse_pct: d.baseline_rmse_pct,
             final_rmse_pct: d.final_rmse_pct,
@@ -826,11 +829,18 @@ mod heldout {
         }
     }
 
+    /// Every source, or (for work on one of them) those whose label contains one of the
+    /// comma-separated words of `GRINDKIN_HELDOUT_ONLY`.
     fn sources() -> Vec<Source> {
+        let only = std::env::var("GRINDKIN_HELDOUT_ONLY").ok();
         Effect::all()
             .into_iter()
             .map(Source::Own)
             .chain(all_forms().into_iter().map(Source::Form))
+            .filter(|s| {
+                only.as_deref()
+                    .is_none_or(|o| o.split(',').any(|w| s.label().contains(w)))
+            })
             .collect()
     }
 
@@ -879,10 +889,21 @@ mod heldout {
             for c in &of {
                 *named.entry(c.found.join("+")).or_default() += 1;
             }
-            let named: Vec<String> = named
+            let mut named: Vec<String> = named
                 .iter()
                 .map(|(k, v)| format!("{}: {v}", if k.is_empty() { "none" } else { k }))
                 .collect();
+            // The forms of the right effect, where the effect has more than one.
+            let mut forms: BTreeMap<&str, usize> = BTreeMap::new();
+            for c in &of {
+                if let Some(k) = c.found.iter().position(|f| *f == truth) {
+                    *forms.entry(c.forms[k]).or_default() += 1;
+                }
+            }
+            if forms.keys().any(|f| *f != truth) {
+                let forms: Vec<String> = forms.iter().map(|(k, v)| format!("{k} {v}")).collect();
+                named.push(format!("(forms: {})", forms.join(", ")));
+            }
             let _ = writeln!(
                 table,
                 "{label:<44} {right:>3}/{:<2} {exact:>4}/{:<2} {misfit:>4}/{:<2} {at_noise:>4}/{:<2}  \
@@ -942,6 +963,17 @@ mod heldout {
         // Seeds 2001-2020: 1001-1020 were looked at while the time-factor and gamma forms
         // and the 3 % noise rule were added, so they are no longer held out.
         let (cases, table) = confusion(2001, 20);
+        println!("{table}");
+        invariants(&cases, &table);
+    }
+
+    #[test]
+    #[ignore = "the fresh 20-seed confusion matrix of docs/diagnose.md: about 10 minutes on 2 cores"]
+    fn heldout_confusion_matrix_fresh_seeds() {
+        // Seeds 3001-3020: first run after the log-normal, three-population and
+        // parent-gamma forms and the saturating Phi_j were added while looking at
+        // 2001-2020, so these are the seeds nothing was set on.
+        let (cases, table) = confusion(3001, 20);
         println!("{table}");
         invariants(&cases, &table);
     }
