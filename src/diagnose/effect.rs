@@ -151,6 +151,15 @@ pub trait Effect: HiddenEffect + Send + Sync + std::fmt::Debug {
         false
     }
 
+    /// The special case this candidate refines, if its cost is paid only where that one
+    /// shows: the candidate is then fitted only at a stage where the special case passes
+    /// the significance screen against the current model. A refinement that must beat its
+    /// special case to be named ([`Effect::generalises`]) has little to win where the
+    /// special case does not even show. Default: none (always fitted).
+    fn refines(&self) -> Option<&'static str> {
+        None
+    }
+
     /// Changes the D5/D6 forms of the base model (step 1 of [`crate::diagnose::model`]).
     fn configure(&self, _base: &mut AustinModel, _data: &FitData) {}
 
@@ -562,6 +571,10 @@ impl Effect for ThreePopulations {
     }
     fn generalises(&self, other: &str) -> bool {
         other == HiddenEffect::identifier(&StrengthDistribution)
+    }
+    /// Four parameters and three populations: fitted where two populations show.
+    fn refines(&self) -> Option<&'static str> {
+        Some(HiddenEffect::identifier(&StrengthDistribution))
     }
     fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
         let share = |name, description, start, range| {

@@ -365,11 +365,30 @@ fn run_stages<'a>(
             counter.done();
             r.transpose().map(|fitted| (*e, fitted))
         };
-        let fitted: Vec<_> = if settings.parallel {
-            effects.par_iter().filter_map(refit).collect()
+        // Refinements (Effect::refines) after the rest, and only where their special
+        // case passes the screen.
+        let (plain, refinements): (Vec<&'a dyn Effect>, Vec<&'a dyn Effect>) =
+            effects.iter().partition(|e| e.refines().is_none());
+        let mut fitted: Vec<_> = if settings.parallel {
+            plain.par_iter().filter_map(refit).collect()
         } else {
-            effects.iter().filter_map(refit).collect()
+            plain.iter().filter_map(refit).collect()
         };
+        for e in refinements {
+            let shows = fitted
+                .iter()
+                .any(|(special, f): &(&dyn Effect, Result<_, _>)| {
+                    Some(special.identifier()) == e.refines()
+                        && f.as_ref().is_ok_and(|c: &Box<dyn Candidate<'a> + 'a>| {
+                            select::judge(&data, current.fit(), c.fit(), settings).significant
+                        })
+                });
+            if shows {
+                fitted.extend(refit(&e));
+            } else {
+                counter.done();
+            }
+        }
         if fitted.is_empty() {
             break;
         }

@@ -170,7 +170,9 @@ impl ForwardModel for EffectModel<'_> {
         let top_sieve_mm = data.reference.sieves_mm()[0];
         for (c, classes) in data.class_sets.iter().enumerate() {
             let n = classes.n_classes();
-            let mut system = self.base.batch(base_values, classes, &data.reference)?;
+            let mut system = self
+                .base
+                .batch_of_set(base_values, classes, c, &mut ws.austin)?;
             for (k, e) in self.effects.iter().enumerate() {
                 if let Some(kin) = e.kinetics() {
                     if let Some(m) = kin.breakage(own(k), &d6, classes, top_sieve_mm)? {

@@ -600,6 +600,34 @@ impl AustinModel {
         Ok(())
     }
 
+    /// The batch model (D1 with D5/D6) of class set `set` of the data `workspace` was
+    /// made for: [`Self::batch`] on those classes against the data's reference series,
+    /// after the parameter checks of [`ForwardModel::predict`], but through the
+    /// workspace's cached logarithms (exponentials instead of powers, one per distinct
+    /// size ratio). The diagnosis's effect models start every evaluation from it.
+    pub fn batch_of_set(
+        &self,
+        values: &[f64],
+        classes: &SizeClasses,
+        set: usize,
+        workspace: &mut AustinWorkspace,
+    ) -> Result<BatchGrinding, ModelError> {
+        let sel = self.selection_params(values);
+        if let Some(sel) = &sel {
+            sel.validate()?;
+        }
+        let brk = self.breakage_params(values);
+        brk.validate()?;
+        check_branch_order(&brk)?;
+        self.fast_batch(
+            sel.as_ref(),
+            values,
+            &brk,
+            classes,
+            &mut workspace.sets[set],
+        )
+    }
+
     /// [`Self::batch`] through the cached logarithms of `set` (same result, exponentials
     /// instead of powers, one per distinct size ratio).
     fn fast_batch(
@@ -847,15 +875,9 @@ impl ForwardModel for AustinModel {
         workspace: &mut AustinWorkspace,
         out: &mut Predictions,
     ) -> Result<(), SolveError> {
-        let sel = self.selection_params(values);
-        if let Some(sel) = &sel {
-            sel.validate()?;
-        }
-        let brk = self.breakage_params(values);
-        brk.validate()?;
-        check_branch_order(&brk)?;
-        for (classes, set) in data.class_sets.iter().zip(workspace.sets.iter_mut()) {
-            let batch = self.fast_batch(sel.as_ref(), values, &brk, classes, set)?;
+        for (c, classes) in data.class_sets.iter().enumerate() {
+            let batch = self.batch_of_set(values, classes, c, workspace)?;
+            let set = &mut workspace.sets[c];
             // The fit's accuracy; the decays exp(-S_j t) are shared by every test of the
             // set ground for the same times (kept in the set's workspace).
             for &k in set.tests.iter() {
