@@ -151,11 +151,13 @@ pub trait Effect: HiddenEffect + Send + Sync + std::fmt::Debug {
         false
     }
 
-    /// The special case this candidate refines, if its cost is paid only where that one
-    /// shows: the candidate is then fitted only at a stage where the special case passes
-    /// the significance screen against the current model. A refinement that must beat its
-    /// special case to be named ([`Effect::generalises`]) has little to win where the
-    /// special case does not even show. Default: none (always fitted).
+    /// The simpler candidate this one refines, if its cost is paid only where that one
+    /// shows: the candidate is then fitted only at a stage where the simpler one passes
+    /// the significance screen against the current model and is not refused (it could
+    /// be chosen). A refinement that must beat its special case to be named
+    /// ([`Effect::generalises`]), or another shape of the same one-parameter
+    /// distribution, has little to win where the simpler one does not even show.
+    /// Default: none (always fitted).
     fn refines(&self) -> Option<&'static str> {
         None
     }
@@ -763,6 +765,11 @@ impl Effect for LognormalRates {
     }
     fn signature(&self, evidence: &Evidence<'_>) -> Signature {
         signature::two_slopes(evidence)
+    }
+    /// Another one-parameter spread of the rates (eight populations): fitted where the
+    /// gamma's shows.
+    fn refines(&self) -> Option<&'static str> {
+        Some(HiddenEffect::identifier(&RateDistribution))
     }
     fn parameters(&self, _data: &FitData) -> Vec<Parameter> {
         vec![Parameter::new(

@@ -365,8 +365,8 @@ fn run_stages<'a>(
             counter.done();
             r.transpose().map(|fitted| (*e, fitted))
         };
-        // Refinements (Effect::refines) after the rest, and only where their special
-        // case passes the screen.
+        // Refinements (Effect::refines) after the rest, and only where the candidate
+        // they refine passes the screen and is not refused.
         let (plain, refinements): (Vec<&'a dyn Effect>, Vec<&'a dyn Effect>) =
             effects.iter().partition(|e| e.refines().is_none());
         let mut fitted: Vec<_> = if settings.parallel {
@@ -375,14 +375,13 @@ fn run_stages<'a>(
             plain.iter().filter_map(refit).collect()
         };
         for e in refinements {
-            let shows = fitted
-                .iter()
-                .any(|(special, f): &(&dyn Effect, Result<_, _>)| {
-                    Some(special.identifier()) == e.refines()
-                        && f.as_ref().is_ok_and(|c: &Box<dyn Candidate<'a> + 'a>| {
-                            select::judge(&data, current.fit(), c.fit(), settings).significant
-                        })
-                });
+            let shows = fitted.iter().any(|(simpler, f)| {
+                Some(simpler.identifier()) == e.refines()
+                    && refusal(*simpler, f, current.fit(), &data).is_none()
+                    && f.as_ref().is_ok_and(|c| {
+                        select::judge(&data, current.fit(), c.fit(), settings).significant
+                    })
+            });
             if shows {
                 fitted.extend(refit(&e));
             } else {
@@ -433,12 +432,17 @@ fn run_stages<'a>(
                 }
             })
             .collect();
-        // Cross-validate the candidates that pass the screen, and the current model.
-        for j in judged.iter_mut() {
+        // Cross-validate the candidates that pass the screen and are not refused (only
+        // those can be chosen), and the current model.
+        let refusals: Vec<Option<String>> = judged
+            .iter()
+            .map(|j| refusal(j.effect, &j.fitted, current.fit(), &data))
+            .collect();
+        for (j, refused) in judged.iter_mut().zip(&refusals) {
             let (Ok(c), Some(cmp)) = (&j.fitted, &j.comparison) else {
                 continue;
             };
-            if !cmp.significant {
+            if !cmp.significant || refused.is_some() {
                 continue;
             }
             if current_heldout.is_none() {
@@ -451,10 +455,6 @@ fn run_stages<'a>(
         let current_score = current_heldout
             .as_ref()
             .map(|h| select::score(h, current.fit().n_residuals, current.fit().n_free));
-        let refusals: Vec<Option<String>> = judged
-            .iter()
-            .map(|j| refusal(j, current.fit(), &data))
-            .collect();
         let eligible: Vec<usize> = judged
             .iter()
             .enumerate()
@@ -496,7 +496,7 @@ fn run_stages<'a>(
                     "scores best out of sample, but its special case {special} explains the \
                      data as well (not significant against it), so the simpler one is named"
                 ),
-                (Some(why), Some(s), Some(c), _) if s < c => why.clone(),
+                (Some(why), ..) if j.comparison.is_some_and(|c| c.significant) => why.clone(),
                 _ => verdict(j, accepted, current_score, settings),
             };
             let (rmse_pct, status) = match &j.fitted {
@@ -670,10 +670,14 @@ fn run_stages<'a>(
 /// extension: the form is bent to its limit to follow something else, not a finding), or
 /// a fit that lowers the objective but raises the RMSE of cumulative passing (the
 /// reported gap must never grow).
-fn refusal(j: &Judged<'_>, current: &ModelFit, data: &FitData) -> Option<String> {
-    let c = j.fitted.as_ref().ok()?;
-    let fit = c.fit();
-    for own in j.effect.parameters(data) {
+fn refusal(
+    effect: &dyn Effect,
+    candidate: &Result<Box<dyn Candidate<'_> + '_>, DiagnoseError>,
+    current: &ModelFit,
+    data: &FitData,
+) -> Option<String> {
+    let fit = candidate.as_ref().ok()?.fit();
+    for own in effect.parameters(data) {
         let Some(k) = fit.parameters.iter().position(|p| p.name == own.name) else {
             continue;
         };
