@@ -330,6 +330,52 @@ fn new_parameters(before: &[Parameter], after: &[Parameter]) -> Vec<String> {
         .collect()
 }
 
+/// A candidate fitted at one stage: the effect and its refit (or why it failed).
+type Fitted<'a> = (
+    &'a dyn Effect,
+    Result<Box<dyn Candidate<'a> + 'a>, DiagnoseError>,
+);
+
+/// Refits every candidate of `effects` that applies at `stage` (whose current fit is
+/// `current`): the plain ones (in parallel if the settings say so), then each refinement
+/// ([`Effect::refines`]) only where the candidate it refines passes the screen and is
+/// not refused.
+fn fit_candidates<'a>(
+    stage: &Stage<'a>,
+    effects: &[&'a dyn Effect],
+    current: &ModelFit,
+    data: &FitData,
+    settings: &Settings,
+    counter: &Counter<'_>,
+) -> Vec<Fitted<'a>> {
+    let refit = |e: &&'a dyn Effect| {
+        let r = select::refit(*e, stage, settings);
+        counter.done();
+        r.transpose().map(|fitted| (*e, fitted))
+    };
+    let (plain, refinements): (Vec<&'a dyn Effect>, Vec<&'a dyn Effect>) =
+        effects.iter().partition(|e| e.refines().is_none());
+    let mut fitted: Vec<Fitted<'a>> = if settings.parallel {
+        plain.par_iter().filter_map(refit).collect()
+    } else {
+        plain.iter().filter_map(refit).collect()
+    };
+    for e in refinements {
+        let shows = fitted.iter().any(|(simpler, f)| {
+            Some(simpler.identifier()) == e.refines()
+                && refusal(*simpler, f, current, data).is_none()
+                && f.as_ref()
+                    .is_ok_and(|c| select::judge(data, current, c.fit(), settings).significant)
+        });
+        if shows {
+            fitted.extend(refit(&e));
+        } else {
+            counter.done();
+        }
+    }
+    fitted
+}
+
 /// A candidate of one stage with its judgement.
 struct Judged<'a> {
     effect: &'a dyn Effect,
@@ -360,34 +406,7 @@ fn run_stages<'a>(
     let mut stage_predictions = Vec::new();
     for level in 1..=settings.max_effects {
         counter.add(effects.len());
-        let refit = |e: &&'a dyn Effect| {
-            let r = select::refit(*e, &stage, settings);
-            counter.done();
-            r.transpose().map(|fitted| (*e, fitted))
-        };
-        // Refinements (Effect::refines) after the rest, and only where the candidate
-        // they refine passes the screen and is not refused.
-        let (plain, refinements): (Vec<&'a dyn Effect>, Vec<&'a dyn Effect>) =
-            effects.iter().partition(|e| e.refines().is_none());
-        let mut fitted: Vec<_> = if settings.parallel {
-            plain.par_iter().filter_map(refit).collect()
-        } else {
-            plain.iter().filter_map(refit).collect()
-        };
-        for e in refinements {
-            let shows = fitted.iter().any(|(simpler, f)| {
-                Some(simpler.identifier()) == e.refines()
-                    && refusal(*simpler, f, current.fit(), &data).is_none()
-                    && f.as_ref().is_ok_and(|c| {
-                        select::judge(&data, current.fit(), c.fit(), settings).significant
-                    })
-            });
-            if shows {
-                fitted.extend(refit(&e));
-            } else {
-                counter.done();
-            }
-        }
+        let fitted = fit_candidates(&stage, effects, current.fit(), &data, settings, counter);
         if fitted.is_empty() {
             break;
         }
