@@ -869,23 +869,15 @@ impl Kinetics for ParentGamma {
         classes: &SizeClasses,
         top_sieve_mm: f64,
     ) -> Result<Option<BreakageMatrix>, ModelError> {
-        let n = classes.n_classes();
         let s = classes.sieves_mm();
-        let mut columns = Vec::with_capacity(n - 1);
-        // Parent j is retained on sieve s_j (the pan, class n - 1, breaks into nothing).
-        for (j, &s_j) in s.iter().enumerate().take(n - 1) {
-            let b = Self::of_parent(base, values[0], s_j, top_sieve_mm);
+        BreakageFunction::per_parent(classes, |j| {
+            let b = Self::of_parent(base, values[0], s[j], top_sieve_mm);
             b.validate()?;
             crate::fit::model::check_branch_order(&b)?;
-            columns.push(
-                (j + 1..n)
-                    .map(|i| b.cumulative_at(classes.upper_size_mm(i) / s_j, b.phi))
-                    .collect(),
-            );
-        }
-        BreakageFunction::Tabulated { columns }
-            .matrix(classes)
-            .map(Some)
+            Ok(b)
+        })?
+        .matrix(classes)
+        .map(Some)
     }
 }
 

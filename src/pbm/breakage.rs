@@ -138,6 +138,27 @@ pub enum BreakageFunction {
 }
 
 impl BreakageFunction {
+    /// A D6 of its own for every parent: parent `j` (retained on sieve `s_j` \[mm\])
+    /// breaks by the [`AustinBreakage`] `d6(j)` gives, `B_ij = cumulative_at(x_i / s_j,
+    /// phi)` with `x_i` the upper size of class `i` and `phi` that D6's own (already
+    /// the parent's `Phi_j`). `d6` may refuse a parent (its error is returned). Tabulated.
+    pub fn per_parent(
+        classes: &SizeClasses,
+        mut d6: impl FnMut(usize) -> Result<AustinBreakage, ModelError>,
+    ) -> Result<BreakageFunction, ModelError> {
+        let n = classes.n_classes();
+        let s = classes.sieves_mm();
+        let columns = (0..n - 1)
+            .map(|j| {
+                let b = d6(j)?;
+                Ok((j + 1..n)
+                    .map(|i| b.cumulative_at(classes.upper_size_mm(i) / s[j], b.phi))
+                    .collect())
+            })
+            .collect::<Result<Vec<Vec<f64>>, ModelError>>()?;
+        Ok(BreakageFunction::Tabulated { columns })
+    }
+
     /// The validated breakage matrix of this function on `classes`.
     pub fn matrix(&self, classes: &SizeClasses) -> Result<BreakageMatrix, ModelError> {
         match self {

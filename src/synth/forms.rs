@@ -127,17 +127,11 @@ fn per_parent_system(
     classes: &SizeClasses,
     d6: impl Fn(usize) -> (f64, f64, f64),
 ) -> Result<BatchGrinding, SolveError> {
-    let n = classes.n_classes();
-    let columns: Vec<Vec<f64>> = (0..n - 1)
-        .map(|j| {
-            let (phi, gamma, beta) = d6(j);
-            let b = AustinBreakage::normalisable(phi, gamma, beta);
-            (j + 1..n)
-                .map(|i| b.cumulative_at(classes.upper_size_mm(i) / classes.lower_size_mm(j), phi))
-                .collect()
-        })
-        .collect();
-    let matrix = BreakageFunction::Tabulated { columns }.matrix(classes)?;
+    let matrix = BreakageFunction::per_parent(classes, |j| {
+        let (phi, gamma, beta) = d6(j);
+        Ok(AustinBreakage::normalisable(phi, gamma, beta))
+    })?
+    .matrix(classes)?;
     Ok(BatchGrinding::new(rates, matrix)?)
 }
 
