@@ -7,8 +7,12 @@
 //! - `build_and_solve`: everything `grindkin predict` computes: selection rates, the
 //!   validated breakage matrix, Reid, 10 PSDs.
 //! - `matrix_exponential`: the robust path on the same case, the baseline of the ratios.
+//! - `triangular_kernels/*`: the kernels of that path on the same system matrix: one
+//!   triangular product, one product with a vector, one `exp(A 0.5 min)`, and the states
+//!   at the 10 times from it ([`grindkin::pbm::expm`]).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use grindkin::pbm::expm;
 use grindkin::pbm::{
     AustinBreakage, AustinSelection, BatchGrinding, BatchWorkspace, BreakageFunction, ExactMethod,
     SelectionFunction, SizeConvention,
@@ -77,6 +81,27 @@ fn bench(c: &mut Criterion) {
         })
     });
     group.finish();
+
+    let a = model.system_matrix_row_major();
+    let mut kernels = c.benchmark_group("triangular_kernels_14_classes");
+    let mut product = vec![0.0; n * n];
+    kernels.bench_function("product", |b| {
+        b.iter(|| expm::lower_triangular_product(black_box(&a), &a, n, &mut product))
+    });
+    let mut y = vec![0.0; n];
+    kernels.bench_function("apply", |b| {
+        b.iter(|| expm::lower_triangular_apply(black_box(&a), n, &feed, &mut y))
+    });
+    let (mut e, mut scratch) = (vec![0.0; n * n], Vec::new());
+    kernels.bench_function("exponential_half_minute", |b| {
+        b.iter(|| expm::lower_triangular_exponential(black_box(&a), n, 0.5, &mut e, &mut scratch))
+    });
+    kernels.bench_function("stepped_states_10_times", |b| {
+        b.iter(|| {
+            expm::StepExponentials::default().states(black_box(&a), n, &feed, &times, &mut out)
+        })
+    });
+    kernels.finish();
 }
 
 criterion_group!(benches, bench);

@@ -16,10 +16,16 @@
 //!   order of magnitude faster than nalgebra's general Pade exponential, which it matches
 //!   to 1e-13 (tested against it).
 //! - [`StepExponentials`]: the states at a list of output times. When the times are whole
-//!   multiples of a common step (0.5 min for the usual 0.5, 1, 2, 5, ... 30 min), the state
-//!   is advanced by one `exp(A step)`, computed once, from step to step; otherwise one
+//!   multiples of a common step (0.5 min for the usual 0.5, 1, 2, 5, ... 30 min), one
+//!   `exp(A step)` is computed and squared into the ladder `exp(A step 2^k)`, and the
+//!   interval to each next time takes one ladder rung per binary digit of its number of
+//!   steps (13 products with a vector for those eight times instead of 60); otherwise one
 //!   exponential per distinct interval. `exp(A (t1 + t2)) = exp(A t2) exp(A t1)` holds
 //!   exactly for one matrix, so stepping changes only round-off.
+//! - [`lower_triangular_product`], [`lower_triangular_apply`]: the kernels. They sum
+//!   four rows (or columns) as independent chains in the plain loop's order, relying on
+//!   the zeros stored above the diagonal, so they give the plain loop's values exactly in
+//!   about three quarters of its time (`cargo bench --bench predict`).
 //!
 //! Matrices are row-major `n x n` slices (`a[i * n + j]`), the layout of
 //! [`crate::pbm::BatchGrinding::system_matrix_row_major`].
@@ -39,6 +45,8 @@ const MAX_COMMON_STEPS: u64 = 4000;
 #[derive(Debug, Clone, Default)]
 pub struct StepExponentials {
     steps: Vec<(f64, Vec<f64>)>,
+    /// `exp(A step 2^k)`, `k = 0, 1, ...`, with the step of the first (see `ladder`).
+    ladder: Vec<(f64, Vec<f64>)>,
     scratch: Vec<f64>,
 }
 
@@ -83,12 +91,40 @@ impl StepExponentials {
         &self.steps[k].1
     }
 
+    /// `exp(A step 2^k)` for `k = 0..=levels`: the first computed by
+    /// [`lower_triangular_exponential`], each next one its square with the diagonal
+    /// recomputed exactly: the arithmetic `lower_triangular_exponential` itself does for
+    /// a longer step (more squarings of a scaled Taylor polynomial, Al-Mohy & Higham's
+    /// exact diagonal after each), so a level is as accurate as its direct exponential.
+    fn ladder(&mut self, a: &[f64], n: usize, step: f64, levels: usize) -> &[(f64, Vec<f64>)] {
+        if self.ladder.first().is_some_and(|(d, _)| *d != step) {
+            self.ladder.clear();
+        }
+        if self.ladder.is_empty() {
+            let e = self.get(a, n, step).to_vec();
+            self.ladder.push((step, e));
+        }
+        while self.ladder.len() <= levels {
+            let (d, last) = self.ladder.last().expect("the first level is there");
+            let d = 2.0 * d;
+            let mut squared = vec![0.0; n * n];
+            lower_triangular_product(last, last, n, &mut squared);
+            for i in 0..n {
+                squared[i * n + i] = (a[i * n + i] * d).exp();
+            }
+            self.ladder.push((d, squared));
+        }
+        &self.ladder[..=levels]
+    }
+
     /// `exp(A t) w0` for every time of `times_min` (non-decreasing) into `out` (`n_times
     /// x n`, row-major). When the times are multiples of a common step (0.5 min for the
-    /// usual 0.5, 1, 2, 5, ... 30 min) the state is advanced by `exp(A step)` from step to
-    /// step: one exponential and a few dozen triangular products with a vector, instead
-    /// of one exponential per interval. `exp(A (t1 + t2)) = exp(A t2) exp(A t1)` holds
-    /// exactly for one matrix, so only round-off changes.
+    /// usual 0.5, 1, 2, 5, ... 30 min) the interval to each next time, `k` steps, is
+    /// taken as one product per binary digit of `k` with the ladder `exp(A step 2^j)`
+    /// (each the square of the one before): for 0.5, 1, 2, 5, 10, 15, 20, 30 min, 13
+    /// triangular products with a vector and 4 squarings instead of 60 products. Otherwise
+    /// one exponential per distinct interval. `exp(A (t1 + t2)) = exp(A t2) exp(A t1)`
+    /// holds exactly for one matrix, so only round-off changes.
     pub fn states(&mut self, a: &[f64], n: usize, w0: &[f64], times_min: &[f64], out: &mut [f64]) {
         let mut w = w0.to_vec();
         let mut next = vec![0.0; n];
@@ -99,12 +135,17 @@ impl StepExponentials {
             match common {
                 Some((step, _)) => {
                     let target = (t / step).round() as u64;
-                    let e = self.get(a, n, step);
-                    while at_step < target {
-                        lower_triangular_apply(e, n, &w, &mut next);
-                        std::mem::swap(&mut w, &mut next);
-                        at_step += 1;
+                    let k = target - at_step;
+                    if k > 0 {
+                        let levels = (u64::BITS - 1 - k.leading_zeros()) as usize;
+                        for (j, (_, e)) in self.ladder(a, n, step, levels).iter().enumerate() {
+                            if k >> j & 1 == 1 {
+                                lower_triangular_apply(e, n, &w, &mut next);
+                                std::mem::swap(&mut w, &mut next);
+                            }
+                        }
                     }
+                    at_step = target;
                 }
                 None => {
                     let e = self.get(a, n, t - previous);
@@ -118,9 +159,30 @@ impl StepExponentials {
     }
 }
 
-/// `y = L x` for a row-major lower-triangular `n x n` matrix `L`.
+/// Rows (of `y = L x`) or columns (of `C = X Y`) the triangular kernels treat at once:
+/// that many independent sums per pass instead of one long chain of dependent additions.
+const BLOCK: usize = 4;
+
+/// `y = L x` for a row-major lower-triangular `n x n` matrix `L` (its upper triangle
+/// stored as zeros, as every matrix of this module is).
+///
+/// Rows are summed [`BLOCK`] at a time, each in its own order `j = 0, 1, ..., i` (the
+/// zeros above the diagonal add nothing), so the result is the plain row-by-row sum bit
+/// for bit while the processor runs four independent chains of additions.
 pub fn lower_triangular_apply(l: &[f64], n: usize, x: &[f64], y: &mut [f64]) {
-    for (i, yi) in y.iter_mut().enumerate().take(n) {
+    let mut i0 = 0;
+    while i0 + BLOCK <= n {
+        let mut acc = [0.0; BLOCK];
+        let rows: [&[f64]; BLOCK] = std::array::from_fn(|r| &l[(i0 + r) * n..(i0 + r) * n + n]);
+        for (j, xj) in x.iter().enumerate().take(i0 + BLOCK) {
+            for r in 0..BLOCK {
+                acc[r] += rows[r][j] * xj;
+            }
+        }
+        y[i0..i0 + BLOCK].copy_from_slice(&acc);
+        i0 += BLOCK;
+    }
+    for (i, yi) in y.iter_mut().enumerate().take(n).skip(i0) {
         *yi = l[i * n..i * n + i + 1]
             .iter()
             .zip(x)
@@ -129,20 +191,39 @@ pub fn lower_triangular_apply(l: &[f64], n: usize, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// `c = x y` for row-major lower-triangular `n x n` matrices (`c` lower triangular too).
+/// `c = x y` for row-major lower-triangular `n x n` matrices (upper triangles stored as
+/// zeros; `c` lower triangular too, its upper triangle set to zero).
+///
+/// Each row of `c` is built [`BLOCK`] columns at a time, `c_ij = sum_{k=j0..i} x_ik
+/// y_kj` for the block starting at `j0` (the terms with `k < j` are products with the
+/// zeros above `y`'s diagonal and add nothing), so every entry is summed in the order
+/// `k = j, ..., i` of the plain triple loop, bit for bit, in independent chains.
 pub fn lower_triangular_product(x: &[f64], y: &[f64], n: usize, c: &mut [f64]) {
-    c.fill(0.0);
     for i in 0..n {
-        let (row_c, row_x) = (i * n, i * n);
-        for k in 0..=i {
-            let xik = x[row_x + k];
-            if xik == 0.0 {
-                continue;
+        c[i * n + i + 1..(i + 1) * n].fill(0.0);
+        let row_x = &x[i * n..i * n + i + 1];
+        let mut j0 = 0;
+        while j0 <= i {
+            if j0 + BLOCK <= n {
+                let mut acc = [0.0; BLOCK];
+                for (k, xik) in row_x.iter().enumerate().skip(j0) {
+                    let yk = &y[k * n + j0..k * n + j0 + BLOCK];
+                    for r in 0..BLOCK {
+                        acc[r] += xik * yk[r];
+                    }
+                }
+                let end = (j0 + BLOCK).min(i + 1);
+                // (An element loop: `copy_from_slice` of a variable length this short
+                // is a library `memmove` call, a quarter of the kernel's time.)
+                for (cij, v) in c[i * n + j0..i * n + end].iter_mut().zip(acc) {
+                    *cij = v;
+                }
+            } else {
+                for j in j0..=i {
+                    c[i * n + j] = (j..=i).map(|k| row_x[k] * y[k * n + j]).sum();
+                }
             }
-            let yk = &y[k * n..k * n + k + 1];
-            for (cij, ykj) in c[row_c..row_c + k + 1].iter_mut().zip(yk) {
-                *cij += xik * ykj;
-            }
+            j0 += BLOCK;
         }
     }
 }
@@ -185,7 +266,7 @@ pub fn lower_triangular_exponential(
     let scale = t / 2f64.powi(squarings);
     let nn = n * n;
     scratch.resize(5 * nn, 0.0);
-    let (powers, tmp) = scratch.split_at_mut(4 * nn);
+    let (powers, work) = scratch.split_at_mut(4 * nn);
     // powers = [M, M^2, M^3, M^4].
     for (mi, ai) in powers[..nn].iter_mut().zip(a) {
         *mi = ai * scale;
@@ -204,7 +285,8 @@ pub fn lower_triangular_exponential(
     for k in 1..=TAYLOR_DEGREE {
         coefficients[k] = coefficients[k - 1] / k as f64;
     }
-    // Block q: B_q = sum_{r=0}^{3} c_{4q+r} M^r (M^0 = I), added into `target`.
+    // Block q: B_q = sum_{r=0}^{3} c_{4q+r} M^r (M^0 = I), added into the lower
+    // triangle of `target`.
     let add_block = |q: usize, powers: &[f64], target: &mut [f64]| {
         for r in 1..4 {
             let k = 4 * q + r;
@@ -212,8 +294,12 @@ pub fn lower_triangular_exponential(
                 break;
             }
             let c = coefficients[k];
-            for (t, m) in target.iter_mut().zip(&powers[(r - 1) * nn..r * nn]) {
-                *t += c * m;
+            let power = &powers[(r - 1) * nn..r * nn];
+            for i in 0..n {
+                let row = i * n..i * n + i + 1;
+                for (t, m) in target[row.clone()].iter_mut().zip(&power[row]) {
+                    *t += c * m;
+                }
             }
         }
         if 4 * q <= TAYLOR_DEGREE {
@@ -223,23 +309,31 @@ pub fn lower_triangular_exponential(
         }
     };
     let blocks = TAYLOR_DEGREE / 4;
-    out.fill(0.0);
-    add_block(blocks, powers, out);
+    // Every product writes into the other of two buffers, `out` and `work`; starting in
+    // the right one lands the last product in `out` with no copy.
+    let products = blocks + squarings as usize;
+    let (mut current, mut next): (&mut [f64], &mut [f64]) = if products.is_multiple_of(2) {
+        (out, work)
+    } else {
+        (work, out)
+    };
+    current.fill(0.0);
+    add_block(blocks, powers, current);
     for q in (0..blocks).rev() {
-        lower_triangular_product(&powers[3 * nn..], out, n, tmp);
-        out.copy_from_slice(tmp);
-        add_block(q, powers, out);
+        lower_triangular_product(&powers[3 * nn..], current, n, next);
+        std::mem::swap(&mut current, &mut next);
+        add_block(q, powers, current);
     }
     // Squarings, each followed by the exact diagonal of exp(A t 2^(j - s)) (the
     // exponentials of the diagonal of A): squaring doubles the relative round-off of the
     // diagonal every time, and with it the error it feeds into the entries below
     // (Al-Mohy & Higham 2009, recomputing the diagonal of triangular matrices).
     for j in 1..=squarings {
-        lower_triangular_product(out, out, n, tmp);
-        out.copy_from_slice(tmp);
+        lower_triangular_product(current, current, n, next);
+        std::mem::swap(&mut current, &mut next);
         let step = t / 2f64.powi(squarings - j);
         for i in 0..n {
-            out[i * n + i] = (a[i * n + i] * step).exp();
+            current[i * n + i] = (a[i * n + i] * step).exp();
         }
     }
 }
@@ -290,6 +384,8 @@ mod tests {
             vec![0.0, 0.37, 2.9, 2.9, 11.3],
             vec![1.0, 9000.0],
             vec![t_max / 3.0, t_max],
+            // 3,998 common steps: a ladder of 12 levels, taken at 9 of its digits.
+            vec![0.5, 1999.5],
         ] {
             let mut out = vec![0.0; n * times.len()];
             StepExponentials::default().states(&a, n, &feed, &times, &mut out);
@@ -299,6 +395,81 @@ mod tests {
                     assert!((x - y).abs() < 1e-13, "t = {t}: {x} vs {y}");
                 }
             }
+        }
+    }
+
+    /// The blocked kernels against the plain loops, for every size from 1 to 17 (whole
+    /// blocks, tails and the single last row): equal values, not merely close ones.
+    #[test]
+    fn blocked_kernels_give_the_plain_loops_values() {
+        let mut state = 777u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in 1..=17 {
+            let mut lower = || {
+                let mut m = vec![0.0; n * n];
+                for i in 0..n {
+                    for j in 0..=i {
+                        m[i * n + j] = uniform();
+                    }
+                }
+                m
+            };
+            let (x, y) = (lower(), lower());
+            let v: Vec<f64> = (0..n).map(|k| k as f64 - 0.3 * n as f64).collect();
+            let mut c = vec![f64::NAN; n * n];
+            lower_triangular_product(&x, &y, n, &mut c);
+            let mut applied = vec![f64::NAN; n];
+            lower_triangular_apply(&x, n, &v, &mut applied);
+            for i in 0..n {
+                for j in 0..n {
+                    let plain: f64 = if j <= i {
+                        (j..=i).fold(0.0, |acc, k| acc + x[i * n + k] * y[k * n + j])
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(c[i * n + j], plain, "n = {n}, c[{i}][{j}]");
+                }
+                let plain = (0..=i).fold(0.0, |acc, j| acc + x[i * n + j] * v[j]);
+                assert_eq!(applied[i], plain, "n = {n}, y[{i}]");
+            }
+        }
+    }
+
+    #[test]
+    fn every_level_of_the_ladder_is_the_direct_exponential_of_its_step() {
+        let classes = SizeClasses::new(crate::sizes::sqrt2_series(2.36, 0.15)).unwrap();
+        let b = AustinBreakage::normalisable(0.6, 0.9, 4.5)
+            .matrix(&classes)
+            .unwrap();
+        let n = classes.n_classes();
+        // Near-equal rates (where the fits leave Reid's form), and stiff ones.
+        for scale in [0.14, 80.0] {
+            let mut rates: Vec<f64> = (0..n - 1)
+                .map(|k| scale * (1.0 - 3e-4 * k as f64))
+                .collect();
+            rates.push(0.0);
+            let (a, _) = system(&rates, &b);
+            let mut steps = StepExponentials::default();
+            let ladder = steps.ladder(&a, n, 0.5, 8).to_vec();
+            assert_eq!(ladder.len(), 9);
+            let (mut direct, mut scratch) = (vec![0.0; n * n], Vec::new());
+            for (k, (dt, e)) in ladder.iter().enumerate() {
+                assert_eq!(*dt, 0.5 * 2f64.powi(k as i32));
+                lower_triangular_exponential(&a, n, *dt, &mut direct, &mut scratch);
+                for (x, y) in e.iter().zip(&direct) {
+                    assert!(
+                        (x - y).abs() <= 1e-14 * (1.0 + y.abs()),
+                        "rates {scale}/min, level {k}: {x} vs {y}"
+                    );
+                }
+            }
+            // Another step starts another ladder.
+            assert_eq!(steps.ladder(&a, n, 0.25, 0)[0].0, 0.25);
         }
     }
 
