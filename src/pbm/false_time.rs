@@ -268,7 +268,8 @@ impl<'s> PopulationGrinding<'s> {
     /// `h` with `h ||m_p A||_inf <= 1` by one exponential `exp(B_p h)` per population
     /// (computed once for every feed), until the
     /// step that passes the output time; inside it the states are a Taylor series in the
-    /// offset `e` (degree [`STEP_TAYLOR_DEGREE`], truncation below 1e-17 for `e <= h`),
+    /// offset `e` (degree at most [`STEP_TAYLOR_DEGREE`], truncation below 1e-17 for
+    /// `e <= h`),
     /// and `theta` is found by the Newton iteration of [`theta_at`] on the series of `t`.
     fn exponential_in_false_time(
         &mut self,
@@ -319,9 +320,13 @@ impl<'s> PopulationGrinding<'s> {
     }
 }
 
-/// Degree of the Taylor series of `exp(B e) y` inside one step of the false-time march
-/// (`e ||m_p A||_inf <= 1`: truncation below `1 / 19! = 8e-18` of the state).
+/// Highest degree of the Taylor series of `exp(B e) y` inside one step of the false-time
+/// march (`e ||m_p A||_inf <= 1`: truncation below `1 / 19! = 8e-18` of the state).
 pub const STEP_TAYLOR_DEGREE: usize = 18;
+
+/// The truncation the series of the false-time march stops at, relative to the charge's
+/// mass: the worst-case bound of [`STEP_TAYLOR_DEGREE`], `1 / 19!`.
+pub const STEP_TAYLOR_TOLERANCE: f64 = 8.2e-18;
 
 /// Unit steps `h` of the false-time march beyond which it takes doubled steps first: the
 /// unit step is `1 / ||A||` (what the Taylor series of the last, partial step needs), so
@@ -429,6 +434,8 @@ struct FalseTimeMarch<'a> {
     next: Vec<Vec<f64>>,
     /// Per population, the Taylor terms `v_pr` of [`Self::expand`] (`r` by `r`).
     series: Vec<Vec<f64>>,
+    /// Per population, the degree at which [`Self::expand`] stopped its series.
+    degrees: Vec<usize>,
     /// The Taylor coefficients of `t(theta + e) - theta - e` and of `dt/dtheta - 1`.
     t_series: Vec<f64>,
     slope_series: Vec<f64>,
@@ -462,6 +469,7 @@ impl<'a> FalseTimeMarch<'a> {
             states: vec![y0.clone(); populations.len()],
             next: vec![y0; populations.len()],
             series: vec![vec![0.0; (STEP_TAYLOR_DEGREE + 1) * m]; populations.len()],
+            degrees: vec![STEP_TAYLOR_DEGREE; populations.len()],
             t_series: vec![0.0; STEP_TAYLOR_DEGREE + 1],
             slope_series: vec![0.0; STEP_TAYLOR_DEGREE + 1],
             doubled: &systems.doubled,
@@ -529,24 +537,39 @@ impl<'a> FalseTimeMarch<'a> {
     }
 
     /// The Taylor series of every population's state about the current grid point,
-    /// `y_p(theta + e) = sum_r v_pr e^r` with `v_pr = B_p^r y_p / r!` (degree
-    /// [`STEP_TAYLOR_DEGREE`]), and from it the series of `t` and of its slope.
+    /// `y_p(theta + e) = sum_r v_pr e^r` with `v_pr = B_p^r y_p / r!`, and from it the
+    /// series of `t` and of its slope. Each series stops at the first degree `R` whose
+    /// tail bound is below [`STEP_TAYLOR_TOLERANCE`] of the charge's mass (at most
+    /// [`STEP_TAYLOR_DEGREE`]): with `e <= h` and `h ||m_p A||_inf <= 1`, the states'
+    /// terms beyond `R` are bounded by `||v_pR||_inf h^R sum_k R! / (R + k)!
+    /// <= ||v_pR||_inf h^R / R`, so the bound is rigorous, not a guess from the terms'
+    /// look. Near-equal rates, where this path runs, need 13-15 terms, not 18.
     fn expand(&mut self) {
         let (m, n) = (self.m, self.m - 1);
         self.t_series.fill(0.0);
         self.slope_series.fill(0.0);
+        let tolerance = STEP_TAYLOR_TOLERANCE * self.total;
         for (p, population) in self.populations.iter().enumerate() {
             let b = &self.systems[p];
             let terms = &mut self.series[p];
             terms[..m].copy_from_slice(&self.states[p]);
+            let mut degree = STEP_TAYLOR_DEGREE;
+            let mut h_power = 1.0;
             for r in 1..=STEP_TAYLOR_DEGREE {
                 let (done, rest) = terms.split_at_mut(r * m);
                 let term = &mut rest[..m];
                 lower_triangular_apply(b, m, &done[(r - 1) * m..], term);
                 term.iter_mut().for_each(|v| *v /= r as f64);
+                h_power *= self.h;
+                let largest = term[..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                if largest * h_power <= tolerance * r as f64 {
+                    degree = r;
+                    break;
+                }
             }
+            self.degrees[p] = degree;
             let weight = population.share / self.total;
-            for r in 0..=STEP_TAYLOR_DEGREE {
+            for r in 0..=degree {
                 let v = &terms[r * m..(r + 1) * m];
                 self.t_series[r] += weight * v[n];
                 // dC/dtheta = u . w: the last row of B_p.
@@ -569,9 +592,11 @@ impl<'a> FalseTimeMarch<'a> {
     fn charge_at(&self, e: f64, w: &mut [f64]) {
         let m = self.m;
         w.fill(0.0);
-        for (population, terms) in self.populations.iter().zip(&self.series) {
+        for ((population, terms), &degree) in
+            self.populations.iter().zip(&self.series).zip(&self.degrees)
+        {
             for (i, o) in w.iter_mut().enumerate() {
-                let value = (0..=STEP_TAYLOR_DEGREE)
+                let value = (0..=degree)
                     .rev()
                     .fold(0.0, |acc, r| acc * e + terms[r * m + i]);
                 *o += population.share * value;
