@@ -305,7 +305,7 @@ impl BatchGrinding {
                 return Ok(ExactMethod::Reid);
             }
         }
-        self.exponential_into(feed, times_min, out);
+        self.exponential_into(feed, times_min, &mut ws.exponentials, out);
         Ok(ExactMethod::MatrixExponential)
     }
 
@@ -319,10 +319,17 @@ impl BatchGrinding {
         a
     }
 
-    /// `exp(A t) w0` at every time ([`StepExponentials::states`]).
-    fn exponential_into(&self, feed: &[f64], times_min: &[f64], out: &mut [f64]) {
-        let a = self.system_matrix_row_major();
-        StepExponentials::default().states(&a, self.n_classes(), feed, times_min, out);
+    /// `exp(A t) w0` at every time ([`StepExponentials::states`]), with the step
+    /// exponentials of `cache` if they belong to this system.
+    fn exponential_into(
+        &self,
+        feed: &[f64],
+        times_min: &[f64],
+        cache: &mut SystemExponentials,
+        out: &mut [f64],
+    ) {
+        let (a, steps) = cache.of(self.system_matrix_row_major());
+        steps.states(a, self.n_classes(), feed, times_min, out);
     }
 
     /// As [`Self::solve`], forcing `method` (for cross-checks). Reid is refused only when
@@ -351,7 +358,10 @@ impl BatchGrinding {
                     reid.evaluate(*t, w);
                 }
             }
-            ExactMethod::MatrixExponential => self.exponential_into(feed, times_min, &mut flat),
+            ExactMethod::MatrixExponential => {
+                let mut cache = SystemExponentials::default();
+                self.exponential_into(feed, times_min, &mut cache, &mut flat)
+            }
         }
         Ok(flat.chunks(n).map(<[f64]>::to_vec).collect())
     }
@@ -405,6 +415,7 @@ impl BatchGrinding {
 pub struct BatchWorkspace {
     reid: ReidSolution,
     decays: Decays,
+    exponentials: SystemExponentials,
 }
 
 impl BatchWorkspace {
@@ -413,7 +424,29 @@ impl BatchWorkspace {
         Self {
             reid: ReidSolution::zeros(n),
             decays: Decays::default(),
+            exponentials: SystemExponentials::default(),
         }
+    }
+}
+
+/// The step exponentials of one system matrix, kept while the matrix stays the same: the
+/// tests of one sieve series, ground by one model within one evaluation of a fit, share
+/// them (four feeds, one exponential instead of four).
+#[derive(Debug, Clone, Default)]
+struct SystemExponentials {
+    /// `A` (row-major) the exponentials belong to.
+    matrix: Vec<f64>,
+    steps: StepExponentials,
+}
+
+impl SystemExponentials {
+    /// The exponentials of `a`, emptied first if they belong to another matrix.
+    fn of(&mut self, a: Vec<f64>) -> (&[f64], &mut StepExponentials) {
+        if self.matrix != a {
+            self.matrix = a;
+            self.steps = StepExponentials::default();
+        }
+        (&self.matrix, &mut self.steps)
     }
 }
 
@@ -703,6 +736,34 @@ mod tests {
             .unwrap();
         for (x, y) in r[0].iter().zip(&e[0]) {
             assert!((x - y).abs() < 1e-11, "{x} vs {y}");
+        }
+    }
+
+    /// One workspace, several feeds and then another system: the exponentials kept for
+    /// the first system serve its feeds and never the second system's.
+    #[test]
+    fn kept_exponentials_serve_only_their_own_system() {
+        let c = SizeClasses::new(vec![2.0, 1.0, 0.5, 0.25]).unwrap();
+        let b = AustinBreakage::normalisable(0.5, 1.0, 4.0)
+            .matrix(&c)
+            .unwrap();
+        let times = [0.5, 1.0, 2.0, 5.0];
+        let mut ws = BatchWorkspace::new(5);
+        let mut out = vec![0.0; 5 * times.len()];
+        for rates in [vec![1.0, 1.0, 0.5, 0.3, 0.0], vec![2.0, 2.0, 2.0, 0.7, 0.0]] {
+            let m = BatchGrinding::new(rates, b.clone()).unwrap();
+            for feed in [[1.0, 0.0, 0.0, 0.0, 0.0], [0.2, 0.5, 0.3, 0.0, 0.0]] {
+                let method = m
+                    .solve_into_with_accuracy(Accuracy::Final, &feed, &times, &mut ws, &mut out)
+                    .unwrap();
+                assert_eq!(method, ExactMethod::MatrixExponential);
+                let fresh = m
+                    .solve_with(ExactMethod::MatrixExponential, &feed, &times)
+                    .unwrap();
+                for (w, f) in out.chunks(5).zip(&fresh) {
+                    assert_eq!(w, &f[..]);
+                }
+            }
         }
     }
 
