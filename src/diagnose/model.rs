@@ -216,6 +216,11 @@ impl ForwardModel for EffectModel<'_> {
     }
 
     fn penalties(&self, values: &[f64], data: &FitData, out: &mut [f64]) {
+        // Called in every evaluation of a fit: building the parameter list only to count
+        // it cost 3 % of a diagnosis where the base model has no penalty anyway.
+        if self.base.n_penalties(data) == 0 {
+            return;
+        }
         let n_base = self.base.parameters(data).len();
         self.base.penalties(&values[..n_base], data, out);
     }
