@@ -166,7 +166,7 @@ const BLOCK: usize = 4;
 /// `y = L x` for a row-major lower-triangular `n x n` matrix `L` (its upper triangle
 /// stored as zeros, as every matrix of this module is).
 ///
-/// Rows are summed [`BLOCK`] at a time, each in its own order `j = 0, 1, ..., i` (the
+/// Rows are summed four at a time, each in its own order `j = 0, 1, ..., i` (the
 /// zeros above the diagonal add nothing), so the result is the plain row-by-row sum bit
 /// for bit while the processor runs four independent chains of additions.
 pub fn lower_triangular_apply(l: &[f64], n: usize, x: &[f64], y: &mut [f64]) {
@@ -194,7 +194,7 @@ pub fn lower_triangular_apply(l: &[f64], n: usize, x: &[f64], y: &mut [f64]) {
 /// `c = x y` for row-major lower-triangular `n x n` matrices (upper triangles stored as
 /// zeros; `c` lower triangular too, its upper triangle set to zero).
 ///
-/// Each row of `c` is built [`BLOCK`] columns at a time, `c_ij = sum_{k=j0..i} x_ik
+/// Each row of `c` is built four columns at a time, `c_ij = sum_{k=j0..i} x_ik
 /// y_kj` for the block starting at `j0` (the terms with `k < j` are products with the
 /// zeros above `y`'s diagonal and add nothing), so every entry is summed in the order
 /// `k = j, ..., i` of the plain triple loop, bit for bit, in independent chains.
