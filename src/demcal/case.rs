@@ -272,6 +272,7 @@ shear_modulus_scale = 1e-3
             power_sd_w: None,
             shoulder_sd_deg: None,
             toe_sd_deg: None,
+            replicates: None,
         }
     }
 

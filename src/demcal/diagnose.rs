@@ -475,7 +475,7 @@ impl Work<'_> {
             &self.scatter
         };
         let run = scatter.of(o.quantity).unwrap_or(1.0);
-        let measured = o.measured_sd.unwrap_or(run);
+        let measured = o.value_sd(run);
         (run * run * model.variance_factor[c] + measured * measured).sqrt()
     }
 
@@ -616,7 +616,8 @@ pub fn diagnose(
     let disagreement = describe(&work, &baseline);
     let mut notes = vec![format!(
         "{replicates} seeds per condition in the baseline; without power_sd_w / shoulder_sd_deg \
-         a measured value is taken as precise as one DEM run"
+         a measured replicate is taken as precise as one DEM run (a row's mean of `replicates` \
+         of them as that over its square root)"
     )];
     if consistent {
         notes.push(format!(

@@ -9,10 +9,11 @@
 //! seed-to-seed scatter of the power threefold, the halves being anti-correlated, and
 //! that of the sparse end-wall profile's shoulder more; docs/dem.md.)
 //!
-//! The noise of a comparison ([`Scatter::comparison_sd`]) adds the measurement's own
-//! replicate scatter when the table gives it (`power_sd_w`, ...); without it, a measured
-//! value is taken to be as precise as one DEM run (exact for tables made by the DEM, an
-//! assumption for a rig, stated in every report).
+//! The noise of a comparison ([`Scatter::comparison_sd`]) adds the measured value's own
+//! ([`Observation::value_sd`]): the replicate scatter when the table gives it
+//! (`power_sd_w`, ...), and without it the scatter of one DEM run (exact for tables made
+//! by the DEM, an assumption for a rig, stated in every report), divided by the square
+//! root of the number of replicates the value is the mean of (`replicates`, default 1).
 
 use super::runs::RunRecord;
 use super::{AngleSource, Quantity};
@@ -30,8 +31,19 @@ pub struct Observation {
     pub quantity: Quantity,
     /// The measured value [W or deg].
     pub measured: f64,
-    /// The measurement's replicate standard deviation, if given.
+    /// The standard deviation of one replicate measurement, if given.
     pub measured_sd: Option<f64>,
+    /// How many replicates `measured` is the mean of (at least 1).
+    pub replicates: u32,
+}
+
+impl Observation {
+    /// The standard deviation of the measured value [W or deg]: that of one replicate
+    /// (the table's, or `run_sd`, one DEM run's, when the table gives none) over the
+    /// square root of the number of replicates averaged.
+    pub fn value_sd(&self, run_sd: f64) -> f64 {
+        self.measured_sd.unwrap_or(run_sd) / f64::from(self.replicates.max(1)).sqrt()
+    }
 }
 
 /// The measured value of `q` in `row`, with its standard deviation.
@@ -55,6 +67,7 @@ pub fn observations(table: &MeasuredTable) -> Vec<Observation> {
                     quantity: q,
                     measured: m,
                     measured_sd: sd,
+                    replicates: row.replicates.unwrap_or(1),
                 });
             }
         }
@@ -132,11 +145,11 @@ impl Scatter {
     }
 
     /// The noise of comparing one DEM value with observation `o`: the run-to-run scatter
-    /// and the measurement's replicate scatter, or one run's scatter again when the
-    /// table gives none (see the module docs). `model_runs` DEM runs are averaged.
+    /// and the measured value's own ([`Observation::value_sd`], see the module docs).
+    /// `model_runs` DEM runs are averaged.
     pub fn comparison_sd(&self, o: &Observation, model_runs: usize) -> Option<f64> {
         let run = self.of(o.quantity)?;
-        let measured = o.measured_sd.unwrap_or(run);
+        let measured = o.value_sd(run);
         Some((run * run / model_runs.max(1) as f64 + measured * measured).sqrt())
     }
 }
@@ -144,6 +157,31 @@ impl Scatter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mean_of_replicates_is_known_to_the_sd_over_the_root_of_their_count() {
+        let text = "id,mass_kg,rpm,power_w,shoulder_deg,power_sd_w,replicates\n\
+                    a,1,80,20,170,0.6,4\n\
+                    b,1,90,22,172,,\n\
+                    c,1,70,18,168,,9\n";
+        let table =
+            crate::io::measured::parse_measured(std::path::Path::new("m.csv"), text).unwrap();
+        let obs = observations(&table);
+        let scatter = Scatter {
+            sd: [Some(0.4), Some(2.0), None],
+            dof: [8, 8, 0],
+        };
+        let sd = |id: &str, q: Quantity| {
+            let o = obs.iter().find(|o| o.id == id && o.quantity == q).unwrap();
+            scatter.comparison_sd(o, 1).unwrap()
+        };
+        // the table's replicate sd 0.6 W over sqrt(4), beside one run's 0.4 W
+        assert!((sd("a", Quantity::Power) - (0.16f64 + 0.09).sqrt()).abs() < 1e-12);
+        // no sd given: one run's scatter stands for one replicate's
+        assert!((sd("a", Quantity::Shoulder) - (4.0f64 + 1.0).sqrt()).abs() < 1e-12);
+        assert!((sd("b", Quantity::Power) - (2.0f64 * 0.16).sqrt()).abs() < 1e-12);
+        assert!((sd("c", Quantity::Shoulder) - (4.0f64 + 4.0 / 9.0).sqrt()).abs() < 1e-12);
+    }
 
     #[test]
     fn pooled_scatter_uses_every_group_with_two_values() {

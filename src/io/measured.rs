@@ -17,7 +17,8 @@
 //! | `shape`, `sides` | optional: `cylinder` or `polygon` and the polygon's sides (default: the base case's) |
 //! | `power_w` | the measured drive power \[W\] |
 //! | `shoulder_deg`, `toe_deg` | optional: the charge's shoulder and toe \[deg\], counter-clockwise from 3 o'clock seen from the front, the drum turning clockwise (docs/theory.md §8.2): the shoulder on the rising left side (90-270 deg), the toe on the lower right (180-360 deg) |
-//! | `power_sd_w`, `shoulder_sd_deg`, `toe_sd_deg` | optional: the standard deviation of replicate measurements |
+//! | `power_sd_w`, `shoulder_sd_deg`, `toe_sd_deg` | optional: the standard deviation of one replicate measurement (the scatter from one repeat of the test to the next) |
+//! | `replicates` | optional: how many replicate measurements the row's values are the means of (default 1); a value is then known to the sd over the square root of this count |
 //!
 //! Blank cells of optional columns take the default. Every refusal names the file, the
 //! line, the row's id, the column and the value ([`DataError`]).
@@ -28,7 +29,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// Every column `measured.csv` may have.
-pub const COLUMNS: [&str; 15] = [
+pub const COLUMNS: [&str; 16] = [
     "id",
     "mass_kg",
     "filling",
@@ -44,6 +45,7 @@ pub const COLUMNS: [&str; 15] = [
     "power_sd_w",
     "shoulder_sd_deg",
     "toe_sd_deg",
+    "replicates",
 ];
 
 /// The highest speed fraction a row may give (the DEM refuses faster drums, docs/dem.md).
@@ -124,6 +126,10 @@ pub struct MeasuredRow {
     pub shoulder_sd_deg: Option<f64>,
     /// Standard deviation of replicate toe measurements \[deg\].
     pub toe_sd_deg: Option<f64>,
+    /// Number of replicate measurements the row's values are the means of (`None`: one).
+    /// The standard deviations above are those of one replicate; a mean of `n` is known
+    /// to `sd / sqrt(n)`.
+    pub replicates: Option<u32>,
 }
 
 /// The content of a `measured.csv`.
@@ -434,6 +440,7 @@ impl Cells<'_> {
             power_sd_w: self.number("power_sd_w", "W", Range::NonNegative)?,
             shoulder_sd_deg: self.number("shoulder_sd_deg", "deg", Range::NonNegative)?,
             toe_sd_deg: self.number("toe_sd_deg", "deg", Range::NonNegative)?,
+            replicates: self.count("replicates", 1)?,
         })
     }
 }
@@ -515,5 +522,14 @@ mod tests {
         assert!(m.contains("both given"), "{m}");
         let m = refusal("id,mass_kg,rpm,power_w\n");
         assert!(m.contains("no measured rows"), "{m}");
+        for bad in ["0", "2.5", "-1"] {
+            let m = refusal(&format!(
+                "id,mass_kg,rpm,power_w,power_sd_w,replicates\na,39,55,136.9,0.5,{bad}\n"
+            ));
+            assert!(
+                m.contains("m.csv:2") && m.contains(&format!("replicates = '{bad}'")),
+                "{m}"
+            );
+        }
     }
 }

@@ -40,6 +40,11 @@ struct Mill {
     four_conditions: bool,
     /// Whether the diagnosis tables give the toe angle besides the shoulder.
     with_toe: bool,
+    /// Replicate measurements per row of the diagnosis tables: each row the mean of this
+    /// many runs with other seeds, with their standard deviation (`power_sd_w`,
+    /// `shoulder_sd_deg`) and count (`replicates`), as a rig that repeats each test
+    /// would report it. 1: a single run per row, no sd columns.
+    replicates: usize,
 }
 
 /// The tiny mill: 150 balls in a 0.05 m slice, two measured revolutions (about a second a
@@ -50,6 +55,7 @@ const TINY: Mill = Mill {
     revolutions: 2.0,
     four_conditions: false,
     with_toe: false,
+    replicates: 1,
 };
 
 /// The confusion matrix's mill: 600 balls in a drum 10 ball diameters long, four measured
@@ -61,6 +67,20 @@ const LONG: Mill = Mill {
     revolutions: 4.0,
     four_conditions: false,
     with_toe: false,
+    replicates: 1,
+};
+
+/// [`LONG`] with every table row the mean of four replicate runs: what replicated
+/// measurements buy the diagnosis.
+const LONG_REPLICATED: Mill = Mill {
+    replicates: 4,
+    ..LONG
+};
+
+/// [`TINY`] with every table row the mean of four replicate runs.
+const TINY_REPLICATED: Mill = Mill {
+    replicates: 4,
+    ..TINY
 };
 
 /// [`LONG`] with the toe angle measured too: what one more quantity buys the diagnosis.
@@ -419,29 +439,72 @@ fn hidden_table(mill: Mill, hidden: Hidden, seed: u64, store: &mut MemoryStore) 
         .iter()
         .map(|&(id, m, rpm)| (id, m, rpm * speed))
         .collect();
-    let made = dem_values_in(
-        &mill.case(&contact, diameter),
-        mill.protocol(),
-        &run_at,
-        seed,
-        store,
-    );
-    let values: Vec<(f64, Option<f64>, Option<f64>)> = made
-        .iter()
-        .zip(&run_at)
-        .map(|(v, c)| {
-            let power = match hidden {
-                Hidden::NoLoadTorque(t) => v.power_w + t * c.2 * std::f64::consts::PI / 30.0,
-                _ => v.power_w,
-            };
-            let [shoulder, toe] = match hidden {
-                Hidden::CameraShoulder => v.end_wall,
-                _ => v.bulk,
-            };
-            (power, Some(shoulder), mill.with_toe.then_some(toe))
+    // replicate j is made with seed `seed + 100 j`: apart from the other tables' seeds
+    // (77, 91) and the commands' own (1 and up)
+    let replicates: Vec<Vec<(f64, f64, f64)>> = (0..mill.replicates.max(1) as u64)
+        .map(|j| {
+            let made = dem_values_in(
+                &mill.case(&contact, diameter),
+                mill.protocol(),
+                &run_at,
+                seed + 100 * j,
+                store,
+            );
+            made.iter()
+                .zip(&run_at)
+                .map(|(v, c)| {
+                    let power = match hidden {
+                        Hidden::NoLoadTorque(t) => {
+                            v.power_w + t * c.2 * std::f64::consts::PI / 30.0
+                        }
+                        _ => v.power_w,
+                    };
+                    let [shoulder, toe] = match hidden {
+                        Hidden::CameraShoulder => v.end_wall,
+                        _ => v.bulk,
+                    };
+                    (power, shoulder, toe)
+                })
+                .collect()
         })
         .collect();
+    if mill.replicates > 1 {
+        assert!(
+            !mill.with_toe,
+            "replicated tables carry power and shoulder only"
+        );
+        return replicated_table(&conditions, &replicates);
+    }
+    let values: Vec<(f64, Option<f64>, Option<f64>)> = replicates[0]
+        .iter()
+        .map(|&(power, shoulder, toe)| (power, Some(shoulder), mill.with_toe.then_some(toe)))
+        .collect();
     table_with_toe(&conditions, &values)
+}
+
+/// A measured.csv of `conditions` whose rows are the means of `replicates` (per
+/// replicate, per condition: power [W], shoulder and toe [deg]; the toe is not written),
+/// with the replicates' standard deviations and their count.
+fn replicated_table(conditions: &[Condition], replicates: &[Vec<(f64, f64, f64)>]) -> String {
+    let n = replicates.len() as f64;
+    let mean_sd = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
+        (m, var.sqrt())
+    };
+    let mut csv =
+        String::from("id,mass_kg,rpm,power_w,shoulder_deg,power_sd_w,shoulder_sd_deg,replicates\n");
+    for (c, (id, mass, rpm)) in conditions.iter().enumerate() {
+        let power: Vec<f64> = replicates.iter().map(|r| r[c].0).collect();
+        let shoulder: Vec<f64> = replicates.iter().map(|r| r[c].1).collect();
+        let (p, p_sd) = mean_sd(&power);
+        let (s, s_sd) = mean_sd(&shoulder);
+        csv += &format!(
+            "{id},{mass},{rpm},{p:.5},{s:.3},{p_sd:.5},{s_sd:.3},{}\n",
+            replicates.len()
+        );
+    }
+    csv
 }
 
 /// The diagnosis of `hidden`'s table in `mill`, made with seed `table_seed`, with
@@ -542,10 +605,11 @@ fn confusion_in(mill: Mill, cases: &[Hidden], table_seed: u64) {
             let dir = p.with_extension("diagnoses");
             std::fs::create_dir_all(&dir).unwrap();
             let name = format!(
-                "{}-{}c{}-{table_seed}-{hidden:?}",
+                "{}-{}c{}x{}-{table_seed}-{hidden:?}",
                 mill.balls,
                 diagnosis_conditions(mill).len(),
-                if mill.with_toe { "-toe" } else { "" }
+                if mill.with_toe { "-toe" } else { "" },
+                mill.replicates
             )
             .replace(['(', ')', '.', '"', ',', ' '], "_");
             std::fs::write(
@@ -649,4 +713,18 @@ fn confusion_long_mill_with_toe() {
 #[ignore]
 fn confusion_held_out() {
     confusion_in(TINY, &HELD_OUT, 91);
+}
+
+/// The held-out matrix in the 600-ball mill, every row the mean of four replicates.
+#[test]
+#[ignore]
+fn confusion_long_mill_replicated() {
+    confusion_in(LONG_REPLICATED, &HELD_OUT, 91);
+}
+
+/// The held-out matrix in the tiny mill, every row the mean of four replicates.
+#[test]
+#[ignore]
+fn confusion_replicated() {
+    confusion_in(TINY_REPLICATED, &HELD_OUT, 91);
 }
