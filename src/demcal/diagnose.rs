@@ -616,8 +616,8 @@ pub fn diagnose(
     let disagreement = describe(&work, &baseline);
     let mut notes = vec![format!(
         "{replicates} seeds per condition in the baseline; without power_sd_w / shoulder_sd_deg \
-         a measured replicate is taken as precise as one DEM run (a row's mean of `replicates` \
-         of them as that over its square root)"
+         one measurement is taken to scatter like one DEM run, and a row's mean of `replicates` \
+         measurements by that over the square root of their count"
     )];
     if consistent {
         notes.push(format!(
