@@ -43,7 +43,9 @@
 //!    grows away from the runs, and weighing with it would favour the far ends of the
 //!    grid, where a value is least known). Every one of them whose score could still
 //!    win is then run at its fitted value ("verified") and scored on those runs, so the
-//!    effect named always rests on direct runs.
+//!    effect named always rests on direct runs. Each candidate run is one seed per
+//!    condition, or the mean of `node_seeds` seeds (the baseline's first ones), its
+//!    noise then that of the mean.
 //! 4. **Choice.** The best-scoring candidate is accepted if the baseline fails the noise
 //!    test and its score beats the baseline's by [`MIN_SCORE_GAIN`]; then the no-run
 //!    candidates (drive-train loss, camera angles) are tried on top of it the same way.
@@ -209,6 +211,10 @@ pub struct DiagnosisSetup {
     /// Seeds per condition of the baseline (0: enough for [`MIN_SCATTER_DOF`] degrees of
     /// freedom of the scatter, at least 2).
     pub replicates: usize,
+    /// Seeds each candidate's runs average per condition (0 or 1: one run). More seeds
+    /// cost that many times the candidates' runs and narrow the model side's noise; worth
+    /// it when the measured rows are themselves means of replicate tests.
+    pub node_seeds: usize,
     /// The candidates to try.
     pub candidates: Vec<Candidate>,
     /// How runs are spread over the cores.
@@ -378,6 +384,8 @@ pub struct DemDiagnosis {
     pub end_wall_scatter: Scatter,
     /// Seeds per condition of the baseline.
     pub replicates: usize,
+    /// Seeds each candidate run averaged per condition.
+    pub node_seeds: usize,
     /// Per row and quantity.
     pub rows: Vec<DiagnosisRow>,
     /// Where they disagree, in words.
@@ -439,6 +447,37 @@ impl Work<'_> {
         self.runs += specs.len();
         self.reused += batch.reused;
         Ok(Ok(batch.records))
+    }
+
+    /// Seeds a candidate's runs average per condition (at least 1).
+    fn node_seeds(&self) -> usize {
+        self.setup.node_seeds.max(1)
+    }
+
+    /// The condition values of `variant` at `u`, each the mean of [`Work::node_seeds`]
+    /// runs (seed offsets 0, 1, ...: the baseline's own first seeds, so a candidate and
+    /// the baseline share their random placements), or why it cannot run.
+    fn candidate_values(
+        &mut self,
+        what: &str,
+        variant: &Variant,
+        u: f64,
+    ) -> Result<Result<Vec<ConditionValues>, String>, CalError> {
+        let mut per_condition: Vec<Vec<RunRecord>> = vec![Vec::new(); self.conditions.len()];
+        for r in 0..self.node_seeds() as u64 {
+            match self.run_variant(what, variant, u, r)? {
+                Ok(records) => {
+                    for (c, rec) in records.into_iter().enumerate() {
+                        per_condition[c].push(rec);
+                    }
+                }
+                Err(e) => return Ok(Err(e)),
+            }
+        }
+        Ok(Ok(per_condition
+            .iter()
+            .map(|g| ConditionValues::of(g))
+            .collect()))
     }
 
     /// chi^2 of `model` and its per-observation residuals.
@@ -643,6 +682,7 @@ pub fn diagnose(
         scatter: work.scatter.clone(),
         end_wall_scatter: work.end_wall_scatter.clone(),
         replicates,
+        node_seeds: work.node_seeds(),
         rows,
         disagreement,
         runs: work.runs,
@@ -1012,13 +1052,13 @@ fn boundary_candidate(
         let x = t.with("drum", "periodic", Value::Boolean(to));
         Ok((x.clone(), x))
     };
-    let records = match work.run_variant(c.id(work.periodic), variant, 0.0, 0)? {
-        Ok(r) => r,
+    let values = match work.candidate_values(c.id(work.periodic), variant, 0.0)? {
+        Ok(v) => v,
         Err(e) => return Ok(not_applicable(work, c, base, e)),
     };
     let mut model = base.clone();
-    model.values = single_runs(&records);
-    model.variance_factor = vec![1.0; records.len()];
+    model.variance_factor = vec![1.0 / work.node_seeds() as f64; values.len()];
+    model.values = values;
     let mut r = result(work, c, &model, Vec::new());
     r.verified = Some(true);
     Ok((r, model))
@@ -1107,6 +1147,8 @@ struct Nodes {
     values: [Vec<ConditionValues>; 3],
     /// Runs averaged in each.
     runs: [f64; 3],
+    /// Runs a verifying value averages: the noise the fit weighs each value with.
+    verifying_runs: f64,
 }
 
 impl Nodes {
@@ -1127,7 +1169,8 @@ impl Nodes {
     }
 
     /// The model at coordinate `u`: each value the quadratic through the three nodes,
-    /// with the noise of one direct run (the run that verifies it).
+    /// with the noise of a direct value there (the one that verifies it, the mean of
+    /// `verifying_runs` runs).
     fn model_at(&self, base: &Model, u: f64) -> Model {
         let l = self.weights(u);
         let mut m = base.clone();
@@ -1143,13 +1186,13 @@ impl Nodes {
                 omega_rad_s: pick(&|x| Some(x.omega_rad_s)).unwrap_or(f64::NAN),
                 runs: 0,
             };
-            m.variance_factor[k] = 1.0;
+            m.variance_factor[k] = 1.0 / self.verifying_runs;
         }
         m
     }
 
-    /// The new node at `u` (values `values`) and the two of these nearest it (each at
-    /// least [`MIN_NODE_SPACING`] away).
+    /// The new node at `u` (values `values`, a direct value of `verifying_runs` runs)
+    /// and the two of these nearest it (each at least [`MIN_NODE_SPACING`] away).
     fn around(&self, u: f64, values: Vec<ConditionValues>) -> Nodes {
         let mut all: Vec<(f64, Vec<ConditionValues>, f64)> = (0..3)
             .map(|j| (self.u[j], self.values[j].clone(), self.runs[j]))
@@ -1157,12 +1200,13 @@ impl Nodes {
             .collect();
         all.sort_by(|p, q| (p.0 - u).abs().total_cmp(&(q.0 - u).abs()));
         all.truncate(2);
-        all.push((u, values, 1.0));
+        all.push((u, values, self.verifying_runs));
         all.sort_by(|p, q| p.0.total_cmp(&q.0));
         let mut nodes = Nodes {
             u: [0.0; 3],
             values: [Vec::new(), Vec::new(), Vec::new()],
             runs: [1.0; 3],
+            verifying_runs: self.verifying_runs,
         };
         for (j, (x, v, n)) in all.into_iter().enumerate() {
             nodes.u[j] = x;
@@ -1233,14 +1277,6 @@ fn grid_fit(work: &Work, axis: &Axis, base: &Model, nodes: &Nodes) -> (f64, Esti
     (u, est, nodes.model_at(base, u))
 }
 
-/// The condition values of single runs.
-fn single_runs(records: &[RunRecord]) -> Vec<ConditionValues> {
-    records
-        .iter()
-        .map(|r| ConditionValues::of(std::slice::from_ref(r)))
-        .collect()
-}
-
 /// An interpolated candidate: runs at u = -1 and 1, the fit on a grid of u through them
 /// and the baseline.
 fn interpolated_candidate(
@@ -1254,17 +1290,19 @@ fn interpolated_candidate(
     };
     let mut runs = Vec::new();
     for u in [-1.0, 1.0] {
-        match work.run_variant(c.id(work.periodic), axis.variant.as_ref(), u, 0)? {
-            Ok(r) => runs.push(single_runs(&r)),
+        match work.candidate_values(c.id(work.periodic), axis.variant.as_ref(), u)? {
+            Ok(v) => runs.push(v),
             Err(e) => return Ok(not_applicable(work, c, base, e)),
         }
     }
     let hi = runs.pop().expect("two runs");
     let lo = runs.pop().expect("two runs");
+    let seeds = work.node_seeds() as f64;
     let nodes = Nodes {
         u: [-1.0, 0.0, 1.0],
         values: [lo, base.values.clone(), hi],
-        runs: [1.0, work.replicates as f64, 1.0],
+        runs: [seeds, work.replicates as f64, seeds],
+        verifying_runs: seeds,
     };
     let (u, est, mut model) = grid_fit(work, &axis, base, &nodes);
     let mut optimistic = model.clone();
@@ -1328,14 +1366,12 @@ fn verify_best(work: &mut Work, out: &mut [(CandidateResult, Model)]) -> Result<
         };
         let run_at = |work: &mut Work, u: f64| {
             let u = (u * 1e4).round() / 1e4;
-            work.run_variant(
+            work.candidate_values(
                 &format!("{} verification", out[i].0.effect),
                 axis.variant.as_ref(),
                 u,
-                0,
             )
             .and_then(|r| r.map_err(CalError::Options))
-            .map(|r| single_runs(&r))
         };
         let first = run_at(work, u)?;
         let near_a_node = nodes.u.iter().any(|x| (x - u).abs() < MIN_NODE_SPACING);
@@ -1353,7 +1389,7 @@ fn verify_best(work: &mut Work, out: &mut [(CandidateResult, Model)]) -> Result<
         };
         let mut model = base;
         model.values = values;
-        model.variance_factor = vec![1.0; model.values.len()];
+        model.variance_factor = vec![1.0 / work.node_seeds() as f64; model.values.len()];
         let mut r = result(work, c, &model, vec![est]);
         r.verified = Some(true);
         out[i] = (r, model);
@@ -1481,6 +1517,7 @@ mod tests {
             u,
             values: u.map(|x| values(f(x), g(x))),
             runs: [1.0, 4.0, 1.0],
+            verifying_runs: 1.0,
         };
         for x in [-2.0, -0.3, 1.1, 3.0] {
             let m = nodes.model_at(&base(), x);
@@ -1490,6 +1527,12 @@ mod tests {
             // weighed with one direct run's noise, whatever the distance from the nodes
             assert_eq!(m.variance_factor, vec![1.0]);
         }
+        // verified by means of three seeds, each value is weighed with their noise
+        let three = Nodes {
+            verifying_runs: 3.0,
+            ..nodes.clone()
+        };
+        assert!((three.model_at(&base(), 0.7).variance_factor[0] - 1.0 / 3.0).abs() < 1e-15);
         // at a node the variance is that node's: 1 / runs
         assert!((nodes.variance_factor(0.4) - 0.25).abs() < 1e-12);
         assert!((nodes.variance_factor(-1.0) - 1.0).abs() < 1e-12);
@@ -1504,6 +1547,7 @@ mod tests {
             u: [-1.0, 0.0, 1.0],
             values: [values(1.0, 0.0), values(2.0, 0.0), values(3.0, 0.0)],
             runs: [1.0, 4.0, 1.0],
+            verifying_runs: 1.0,
         };
         // 1.8: the nearest two are 1 and 0
         let n = nodes.around(1.8, values(9.0, 0.0));
@@ -1513,5 +1557,11 @@ mod tests {
         // -0.7 is within MIN_NODE_SPACING of -1, which is then left out
         let n = nodes.around(-0.7, values(9.0, 0.0));
         assert_eq!(n.u, [-0.7, 0.0, 1.0]);
+        // a new node of two-seed means counts as two runs
+        let two = Nodes {
+            verifying_runs: 2.0,
+            ..nodes
+        };
+        assert_eq!(two.around(1.8, values(9.0, 0.0)).runs, [4.0, 1.0, 2.0]);
     }
 }

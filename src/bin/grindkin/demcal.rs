@@ -126,6 +126,10 @@ pub struct DiagnoseArgs {
     /// Seeds per condition of the baseline (0: enough for 4 degrees of freedom of the scatter, >= 2).
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     replicates: usize,
+    /// Seeds each candidate's runs average per condition (1: one run; more cost as many
+    /// times the candidates' runs and suit rows that are means of replicate tests).
+    #[arg(long, default_value_t = 1)]
+    node_seeds: usize,
     /// Candidates to try (comma-separated; default all).
     #[arg(long)]
     candidates: Option<String>,
@@ -395,6 +399,7 @@ pub fn run_diagnose(args: DiagnoseArgs) -> Result<()> {
         table,
         protocol: protocol(&args.common)?,
         replicates: args.replicates,
+        node_seeds: args.node_seeds,
         candidates: candidates(args.candidates.as_deref())?,
         executor: executor(&args.common)?,
     };

@@ -45,6 +45,8 @@ struct Mill {
     /// `shoulder_sd_deg`) and count (`replicates`), as a rig that repeats each test
     /// would report it. 1: a single run per row, no sd columns.
     replicates: usize,
+    /// Seeds the diagnosis averages in each candidate run (`node_seeds`).
+    node_seeds: usize,
 }
 
 /// The tiny mill: 150 balls in a 0.05 m slice, two measured revolutions (about a second a
@@ -56,6 +58,7 @@ const TINY: Mill = Mill {
     four_conditions: false,
     with_toe: false,
     replicates: 1,
+    node_seeds: 1,
 };
 
 /// The confusion matrix's mill: 600 balls in a drum 10 ball diameters long, four measured
@@ -68,6 +71,7 @@ const LONG: Mill = Mill {
     four_conditions: false,
     with_toe: false,
     replicates: 1,
+    node_seeds: 1,
 };
 
 /// [`LONG`] with every table row the mean of four replicate runs: what replicated
@@ -81,6 +85,19 @@ const LONG_REPLICATED: Mill = Mill {
 const TINY_REPLICATED: Mill = Mill {
     replicates: 4,
     ..TINY
+};
+
+/// [`LONG_REPLICATED`] diagnosed with four seeds in every candidate run: both sides of
+/// each comparison averaged.
+const LONG_AVERAGED: Mill = Mill {
+    node_seeds: 4,
+    ..LONG_REPLICATED
+};
+
+/// [`TINY_REPLICATED`] diagnosed with four seeds in every candidate run.
+const TINY_AVERAGED: Mill = Mill {
+    node_seeds: 4,
+    ..TINY_REPLICATED
 };
 
 /// [`LONG`] with the toe angle measured too: what one more quantity buys the diagnosis.
@@ -525,6 +542,7 @@ fn diagnosis_of(
         table: parse_measured(Path::new("hidden.csv"), &csv).unwrap(),
         protocol: mill.protocol(),
         replicates: 0,
+        node_seeds: mill.node_seeds,
         candidates,
         executor: Executor::default(),
     };
@@ -550,6 +568,34 @@ fn diagnosis_names_none_for_the_case_itself_and_a_hidden_no_load_torque() {
     let (effect, found, _) = diagnosis_of(TINY, Hidden::NoLoadTorque(0.05), 77, cheap, &mut store);
     eprintln!("{found}");
     assert_eq!(effect, "drive_train_loss", "{found}");
+}
+
+#[test]
+fn candidate_runs_average_the_node_seeds_asked_for() {
+    // a hidden speed basis of 1.06 in the tiny mill (power 5 % up at every condition),
+    // with only the speed basis to try: its two grid nodes and its verification are
+    // each the mean of two seeds, twice the runs of the default
+    let candidates = vec![Candidate::CriticalSpeedBasis];
+    let mut store = MemoryStore::default();
+    let mut runs = [0usize; 2];
+    for (k, seeds) in [1usize, 2].into_iter().enumerate() {
+        let mill = Mill {
+            node_seeds: seeds,
+            ..TINY
+        };
+        let (effect, found, d) = diagnosis_of(
+            mill,
+            Hidden::SpeedBasis(1.06),
+            77,
+            candidates.clone(),
+            &mut store,
+        );
+        assert_eq!(effect, "critical_speed_basis", "{found}");
+        assert_eq!(d.node_seeds, seeds);
+        runs[k] = d.runs;
+    }
+    // the baseline (4 seeds x 3 conditions) is shared; every candidate run is doubled
+    assert_eq!(runs[1] - 12, 2 * (runs[0] - 12), "{runs:?}");
 }
 
 /// The hidden effects of the matrix the diagnosis was developed on (tables made with
@@ -605,11 +651,12 @@ fn confusion_in(mill: Mill, cases: &[Hidden], table_seed: u64) {
             let dir = p.with_extension("diagnoses");
             std::fs::create_dir_all(&dir).unwrap();
             let name = format!(
-                "{}-{}c{}x{}-{table_seed}-{hidden:?}",
+                "{}-{}c{}x{}n{}-{table_seed}-{hidden:?}",
                 mill.balls,
                 diagnosis_conditions(mill).len(),
                 if mill.with_toe { "-toe" } else { "" },
-                mill.replicates
+                mill.replicates,
+                mill.node_seeds
             )
             .replace(['(', ')', '.', '"', ',', ' '], "_");
             std::fs::write(
@@ -727,4 +774,20 @@ fn confusion_long_mill_replicated() {
 #[ignore]
 fn confusion_replicated() {
     confusion_in(TINY_REPLICATED, &HELD_OUT, 91);
+}
+
+/// The replicated held-out matrix in the 600-ball mill, every candidate run the mean of
+/// four seeds.
+#[test]
+#[ignore]
+fn confusion_long_mill_averaged() {
+    confusion_in(LONG_AVERAGED, &HELD_OUT, 91);
+}
+
+/// The replicated held-out matrix in the tiny mill, every candidate run the mean of four
+/// seeds.
+#[test]
+#[ignore]
+fn confusion_averaged() {
+    confusion_in(TINY_AVERAGED, &HELD_OUT, 91);
 }
