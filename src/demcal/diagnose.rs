@@ -88,9 +88,12 @@ pub const MIN_NODE_SPACING: f64 = 0.5;
 /// Degrees of freedom of the scatter the default baseline replicates aim at (seeds per
 /// condition = 1 + this / conditions, at least 2). The noise test compares chi^2 / n
 /// with F(n, dof): with 4 dof its 1 % point is 15 times the noise variance for six
-/// values, with 9 dof 5.8 times, so fewer than 8 leaves effects of 2-3 noise sd per
-/// value undetected.
-pub const MIN_SCATTER_DOF: usize = 8;
+/// values, with 9 dof 5.8 times and with 21 dof 3.8 times. And every score and tie rests
+/// on the scatter: estimated from 9 dof it is uncertain by 24 % (1 sd), from 21 dof by
+/// 15 %. With 9 (4 seeds at 3 conditions) the 600-ball test mill's baseline put the
+/// power's scatter at 0.23 % where 117 dof of other seed groups give 0.37 % (a 5 %
+/// chance), and every diagnosis of that mill weighed power 2.6 times too heavily.
+pub const MIN_SCATTER_DOF: usize = 20;
 
 /// A candidate effect.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -505,15 +508,19 @@ impl Work<'_> {
     }
 
     /// Noise of one observation of condition `c` by `model`: the run-to-run scatter of
-    /// what the model compares (bulk or end-wall angles) times its variance factor,
-    /// and the measurement's.
+    /// what the model compares (bulk or end-wall angles; the power's as a share of the
+    /// measured power, [`Scatter::power_cv`]) times its variance factor, and the
+    /// measurement's.
     fn noise(&self, o: &Observation, model: &Model, c: usize) -> f64 {
         let scatter = if model.camera && o.quantity != Quantity::Power {
             &self.end_wall_scatter
         } else {
             &self.scatter
         };
-        let run = scatter.of(o.quantity).unwrap_or(1.0);
+        let run = match (o.quantity, scatter.power_cv) {
+            (Quantity::Power, Some(cv)) => cv * o.measured,
+            _ => scatter.of(o.quantity).unwrap_or(1.0),
+        };
         let measured = o.value_sd(run);
         (run * run * model.variance_factor[c] + measured * measured).sqrt()
     }
@@ -580,10 +587,12 @@ pub fn diagnose(
         scatter: Scatter {
             sd: [None; 3],
             dof: [0; 3],
+            power_cv: None,
         },
         end_wall_scatter: Scatter {
             sd: [None; 3],
             dof: [0; 3],
+            power_cv: None,
         },
         replicates,
         periodic,

@@ -94,7 +94,17 @@ pub struct Scatter {
     pub sd: [Option<f64>; 3],
     /// Degrees of freedom of each.
     pub dof: [usize; 3],
+    /// The power's run-to-run standard deviation as a share of its group's mean [-],
+    /// pooled over the groups (dof as `dof[0]`): the noise the diagnosis gives a power
+    /// value, `power_cv` times the power. The power scatters by a fixed share, not a
+    /// fixed number of watts: 0.39, 0.37 and 0.37 % at three conditions of the 600-ball
+    /// test mill whose powers differ twofold (117 dof each, docs/dem.md), so one
+    /// absolute pool would overweigh the low-power conditions and underweigh the high.
+    pub power_cv: Option<f64>,
 }
+
+/// Smallest relative power scatter used as noise [-] (as [`SCATTER_FLOOR`]).
+pub const POWER_CV_FLOOR: f64 = 1e-4;
 
 /// Smallest scatter used as noise, per quantity (W, deg, deg): a floor so that a
 /// comparison never divides by zero when a few repeats happen to agree closely.
@@ -120,6 +130,17 @@ impl Scatter {
     pub fn pooled(groups: &[Vec<[Option<f64>; 3]>]) -> Scatter {
         let mut sd = [None; 3];
         let mut dof = [0usize; 3];
+        let (mut rel_ss, mut rel_n) = (0.0, 0usize);
+        for g in groups {
+            let v: Vec<f64> = g.iter().filter_map(|x| x[0]).collect();
+            let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+            if v.len() < 2 || m <= 0.0 {
+                continue;
+            }
+            rel_ss += v.iter().map(|x| (x / m - 1.0).powi(2)).sum::<f64>();
+            rel_n += v.len() - 1;
+        }
+        let power_cv = (rel_n > 0).then(|| (rel_ss / rel_n as f64).sqrt().max(POWER_CV_FLOOR));
         for q in 0..3 {
             let (mut ss, mut n) = (0.0, 0usize);
             for g in groups {
@@ -136,7 +157,7 @@ impl Scatter {
                 dof[q] = n;
             }
         }
-        Scatter { sd, dof }
+        Scatter { sd, dof, power_cv }
     }
 
     /// The run-to-run standard deviation of `q`.
@@ -170,6 +191,7 @@ mod tests {
         let scatter = Scatter {
             sd: [Some(0.4), Some(2.0), None],
             dof: [8, 8, 0],
+            power_cv: None,
         };
         let sd = |id: &str, q: Quantity| {
             let o = obs.iter().find(|o| o.id == id && o.quantity == q).unwrap();
@@ -200,5 +222,9 @@ mod tests {
         assert_eq!(s.dof, [3, 1, 0]);
         assert!((s.sd[1].unwrap() - 2f64.sqrt()).abs() < 1e-12);
         assert_eq!(s.sd[2], None);
+        // relative to each group's mean: 0.5^2 + 0.5^2 in the first, (1/6)^2 + 0 +
+        // (1/6)^2 in the second, over 1 + 2 dof
+        let rel: f64 = (2.0 * 0.25 + 2.0 / 36.0) / 3.0;
+        assert!((s.power_cv.unwrap() - rel.sqrt()).abs() < 1e-12, "{s:?}");
     }
 }

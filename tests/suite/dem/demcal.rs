@@ -573,11 +573,12 @@ fn diagnosis_names_none_for_the_case_itself_and_a_hidden_no_load_torque() {
 #[test]
 fn candidate_runs_average_the_node_seeds_asked_for() {
     // a hidden speed basis of 1.06 in the tiny mill (power 5 % up at every condition),
-    // with only the speed basis to try: its two grid nodes and its verification are
-    // each the mean of two seeds, twice the runs of the default
+    // with only the speed basis to try: with two node seeds its two grid nodes and each
+    // verification are the mean of two runs per condition
     let candidates = vec![Candidate::CriticalSpeedBasis];
+    let conditions = diagnosis_conditions(TINY).len();
     let mut store = MemoryStore::default();
-    let mut runs = [0usize; 2];
+    let mut candidate_runs = [0usize; 2];
     for (k, seeds) in [1usize, 2].into_iter().enumerate() {
         let mill = Mill {
             node_seeds: seeds,
@@ -592,10 +593,21 @@ fn candidate_runs_average_the_node_seeds_asked_for() {
         );
         assert_eq!(effect, "critical_speed_basis", "{found}");
         assert_eq!(d.node_seeds, seeds);
-        runs[k] = d.runs;
+        candidate_runs[k] = d.runs - d.replicates * conditions;
     }
-    // the baseline (4 seeds x 3 conditions) is shared; every candidate run is doubled
-    assert_eq!(runs[1] - 12, 2 * (runs[0] - 12), "{runs:?}");
+    // every candidate run is made `seeds` times at each condition: two nodes and at
+    // least one verification (how many the refinement takes depends on the runs)
+    for (k, seeds) in [1usize, 2].into_iter().enumerate() {
+        assert_eq!(
+            candidate_runs[k] % (seeds * conditions),
+            0,
+            "{candidate_runs:?}"
+        );
+        assert!(
+            candidate_runs[k] >= 3 * seeds * conditions,
+            "{candidate_runs:?}"
+        );
+    }
 }
 
 /// The hidden effects of the matrix the diagnosis was developed on (tables made with
