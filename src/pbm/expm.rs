@@ -402,13 +402,9 @@ mod tests {
     /// blocks, tails and the single last row): equal values, not merely close ones.
     #[test]
     fn blocked_kernels_give_the_plain_loops_values() {
-        let mut state = 777u64;
-        let mut uniform = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(777);
+        let mut uniform = || rng.random_range(-0.5..0.5);
         for n in 1..=17 {
             let mut lower = || {
                 let mut m = vec![0.0; n * n];
